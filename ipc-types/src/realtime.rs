@@ -1,0 +1,96 @@
+//! Real-time knobs of a process: CPU pinning, SCHED_FIFO, mlockall and timer slack.
+//! Each is optional; what the OS granted or refused is reported, never silently ignored.
+
+use serde::{Deserialize, Serialize};
+
+/// What a process asked for.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeRequest {
+    /// Pin the process to this CPU.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority (1-99).
+    pub fifo_priority: Option<i32>,
+    /// Lock current and future pages in RAM (no page faults on the hot path).
+    pub mlockall: bool,
+}
+
+/// What the OS granted, one line per knob (reported in summaries and bench results).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeReport {
+    pub cpu: Option<String>,
+    pub fifo: Option<String>,
+    pub mlockall: Option<String>,
+    pub timer_slack: String,
+}
+
+fn os_error() -> String {
+    std::io::Error::last_os_error().to_string()
+}
+
+/// Pins the calling thread (and so a single-threaded process) to `cpu`.
+pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
+    // SAFETY: cpu_set_t is plain data; CPU_SET stays within its bounds for cpu < CPU_SETSIZE.
+    unsafe {
+        if cpu >= libc::CPU_SETSIZE as usize {
+            return Err(format!("cpu {cpu} is out of range"));
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(format!("cannot pin to cpu {cpu}: {}", os_error()));
+        }
+    }
+    Ok(())
+}
+
+/// Switches the calling thread to SCHED_FIFO at `priority`.
+pub fn set_fifo(priority: i32) -> Result<(), String> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: valid sched_param pointer for the calling thread (pid 0).
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+        return Err(format!("SCHED_FIFO priority {priority} refused: {} (needs root or CAP_SYS_NICE)", os_error()));
+    }
+    Ok(())
+}
+
+/// Locks all current and future pages.
+pub fn lock_memory() -> Result<(), String> {
+    // SAFETY: plain syscall with flag constants.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        return Err(format!("mlockall refused: {} (raise RLIMIT_MEMLOCK or run as root)", os_error()));
+    }
+    Ok(())
+}
+
+/// Sets the timer slack to 1 ns: the default 50 us slack of normal threads would smear
+/// every absolute sleep of a 10 kHz loop by up to half a period.
+pub fn minimise_timer_slack() -> Result<(), String> {
+    // SAFETY: prctl with PR_SET_TIMERSLACK takes an unsigned long.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) } != 0 {
+        return Err(format!("timer slack unchanged: {}", os_error()));
+    }
+    Ok(())
+}
+
+/// Applies a request. Refusals are reported in the result and on stderr, not fatal: a
+/// HIL run on a desktop without privileges still runs, and says what it lacked.
+pub fn apply(request: &RealtimeRequest, process: &str) -> RealtimeReport {
+    let describe = |r: Result<(), String>, granted: String| match r {
+        Ok(()) => granted,
+        Err(e) => {
+            eprintln!("{process}: warning: {e}");
+            format!("refused: {e}")
+        }
+    };
+    RealtimeReport {
+        cpu: request.cpu.map(|cpu| describe(pin_to_cpu(cpu), format!("pinned to cpu {cpu}"))),
+        fifo: request.fifo_priority.map(|p| describe(set_fifo(p), format!("SCHED_FIFO {p}"))),
+        mlockall: request.mlockall.then(|| describe(lock_memory(), "locked".to_string())),
+        timer_slack: describe(minimise_timer_slack(), "1 ns".to_string()),
+    }
+}
+
+/// Number of online CPUs.
+pub fn online_cpus() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
