@@ -4,6 +4,7 @@
 //! [`clock`] and [`realtime`] hold the timing primitives, [`timing`] the cycle accounting
 //! that the plant and the monitor both report.
 
+pub mod cli;
 pub mod clock;
 pub mod link;
 pub mod messages;

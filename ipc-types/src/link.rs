@@ -18,6 +18,12 @@ use std::time::{Duration, Instant};
 
 /// The iceoryx2 service flavour: inter-process, single-threaded ports.
 pub type Ipc = ipc::Service;
+/// A publisher of one message type on this run.
+pub type Pub<T> = Publisher<Ipc, T, ()>;
+/// A subscriber of one message type on this run.
+pub type Sub<T> = Subscriber<Ipc, T, ()>;
+/// The sending side of a wake-up event.
+pub type WakeNotifier = Notifier<Ipc>;
 
 /// How monitoring streams behave when the monitor falls behind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -82,7 +88,11 @@ pub fn list_nodes(run_id: &str) -> Result<Vec<NodeInfo>> {
             NodeState::Inaccessible(_) | NodeState::Undefined(_) => (None, false),
         };
         if let Some(d) = details {
-            nodes.push(NodeInfo { name: d.name().as_str().to_string(), pid: d.process_id().value() as u32, alive });
+            nodes.push(NodeInfo {
+                name: d.name().as_str().to_string(),
+                pid: d.process_id().value() as u32,
+                alive,
+            });
         }
         CallbackProgression::Continue
     })
@@ -131,7 +141,12 @@ impl Link {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| anyhow!("cannot create iceoryx2 node for {process}: {e:?}"))?;
-        Ok(Link { run_id: run_id.to_string(), process, delivery, node })
+        Ok(Link {
+            run_id: run_id.to_string(),
+            process,
+            delivery,
+            node,
+        })
     }
 
     pub fn run_id(&self) -> &str {
@@ -152,7 +167,11 @@ impl Link {
     pub fn service<T: Message>(&self) -> Result<PubSubFactory<Ipc, T, ()>> {
         let name = self.service_name(T::TOPIC.as_str())?;
         let lossless = self.delivery == Delivery::Lossless;
-        let history = if T::TOPIC == Topic::Control { services::CONTROL_HISTORY } else { 0 };
+        let history = if T::TOPIC == Topic::Control {
+            services::CONTROL_HISTORY
+        } else {
+            0
+        };
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
@@ -182,7 +201,11 @@ impl Link {
 
     /// A subscriber queueing up to `buffer` samples (history is requested on `control`).
     pub fn subscriber<T: Message>(&self, buffer: usize) -> Result<Subscriber<Ipc, T, ()>> {
-        let history = if T::TOPIC == Topic::Control { services::CONTROL_HISTORY } else { 0 };
+        let history = if T::TOPIC == Topic::Control {
+            services::CONTROL_HISTORY
+        } else {
+            0
+        };
         self.service::<T>()?
             .subscriber_builder()
             .buffer_size(buffer)
@@ -191,7 +214,10 @@ impl Link {
             .map_err(|e| anyhow!("cannot create {} subscriber: {e:?}", T::TOPIC.as_str()))
     }
 
-    fn event_service(&self, wake: Wake) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
+    fn event_service(
+        &self,
+        wake: Wake,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
         let name = self.service_name(wake.as_str())?;
         self.node
             .service_builder(&name)
@@ -219,7 +245,10 @@ impl Link {
 
     /// Subscribers currently connected to `T`'s service.
     pub fn subscribers_of<T: Message>(&self) -> Result<usize> {
-        Ok(self.service::<T>()?.dynamic_config().number_of_subscribers())
+        Ok(self
+            .service::<T>()?
+            .dynamic_config()
+            .number_of_subscribers())
     }
 
     /// Publishers currently connected to `T`'s service.
@@ -243,7 +272,12 @@ impl Link {
 
     /// Polls `ready` every millisecond until it holds; a peer that does not show up in
     /// `timeout` is an error naming what was awaited, never a hang.
-    pub fn wait_until(&self, what: &str, timeout: Duration, mut ready: impl FnMut() -> Result<bool>) -> Result<()> {
+    pub fn wait_until(
+        &self,
+        what: &str,
+        timeout: Duration,
+        mut ready: impl FnMut() -> Result<bool>,
+    ) -> Result<()> {
         let start = Instant::now();
         loop {
             if ready()? {
@@ -275,8 +309,13 @@ pub enum PeerState {
 /// Publishes one message in place: loan, write, send. No serialisation.
 #[inline]
 pub fn publish<T: Message>(publisher: &Publisher<Ipc, T, ()>, message: T) -> Result<()> {
-    let sample = publisher.loan_uninit().map_err(|e| anyhow!("cannot loan a {} sample: {e:?}", T::TOPIC.as_str()))?;
-    sample.write_payload(message).send().map_err(|e| anyhow!("cannot send {}: {e:?}", T::TOPIC.as_str()))?;
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| anyhow!("cannot loan a {} sample: {e:?}", T::TOPIC.as_str()))?;
+    sample
+        .write_payload(message)
+        .send()
+        .map_err(|e| anyhow!("cannot send {}: {e:?}", T::TOPIC.as_str()))?;
     Ok(())
 }
 
@@ -305,7 +344,14 @@ pub fn announce(process: Process, kind: AnnounceKind, instance_id: u64, cycles: 
 
 /// An event raised by `source` at cycle `seq`.
 pub fn event(source: Process, kind: EventKind, seq: u64, t: f64, value: u64) -> Event {
-    Event { seq, stamp_ns: crate::clock::now_ns(), t, kind: kind as u32, source: source as u32, value }
+    Event {
+        seq,
+        stamp_ns: crate::clock::now_ns(),
+        t,
+        kind: kind as u32,
+        source: source as u32,
+        value,
+    }
 }
 
 /// A number unique to this process incarnation: pid in the high half, start time below.

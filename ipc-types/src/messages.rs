@@ -68,6 +68,10 @@ pub struct Telemetry {
     pub seq: u64,
     pub stamp_ns: u64,
     pub t: f64,
+    /// Messages this controller incarnation has sent, counting from 0: a gap means a
+    /// telemetry sample was lost (a gap in `seq` may only mean a skipped state).
+    pub count: u64,
+    pub controller_id: u64,
     pub dof: u32,
     pub _reserved: u32,
     pub qd: Joints,
@@ -194,6 +198,8 @@ wire_enum!(
         Goodbye = 2 => "goodbye",
         /// The plant finished its last cycle; `cycles` holds how many it ran.
         RunEnd = 3 => "run_end",
+        /// The plant ran cycle 0 at `stamp_ns`: run time starts here.
+        Started = 4 => "started",
     }
 );
 

@@ -77,10 +77,17 @@ pub fn run_prefix(run_id: &str) -> String {
 /// Checks a run id: 1 to 48 characters of `[A-Za-z0-9_-]`.
 pub fn validate_run_id(run_id: &str) -> Result<(), String> {
     if run_id.is_empty() || run_id.len() > MAX_RUN_ID_LEN {
-        return Err(format!("run id `{run_id}` must be 1 to {MAX_RUN_ID_LEN} characters long"));
+        return Err(format!(
+            "run id `{run_id}` must be 1 to {MAX_RUN_ID_LEN} characters long"
+        ));
     }
-    match run_id.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-')) {
-        Some(c) => Err(format!("run id `{run_id}` contains `{c}`; use only letters, digits, `_` and `-`")),
+    match run_id
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'))
+    {
+        Some(c) => Err(format!(
+            "run id `{run_id}` contains `{c}`; use only letters, digits, `_` and `-`"
+        )),
         None => Ok(()),
     }
 }

@@ -47,7 +47,8 @@ impl CycleTiming {
     pub fn new() -> Self {
         CycleTiming {
             // 1 ns .. 10 s at 3 significant digits: allocated once, recording is O(1).
-            histogram: Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static histogram bounds"),
+            histogram: Histogram::new_with_bounds(1, 10_000_000_000, 3)
+                .expect("static histogram bounds"),
             counters: TimingCounters::default(),
             current_miss_run: 0,
         }
@@ -66,7 +67,10 @@ impl CycleTiming {
         self.counters.cycles += 1;
         self.counters.deadline_misses += 1;
         self.current_miss_run += 1;
-        self.counters.max_consecutive_misses = self.counters.max_consecutive_misses.max(self.current_miss_run);
+        self.counters.max_consecutive_misses = self
+            .counters
+            .max_consecutive_misses
+            .max(self.current_miss_run);
     }
 
     /// Consecutive misses up to now.
@@ -100,7 +104,13 @@ impl CycleTiming {
         let mut counters = self.counters.clone();
         counters.latency_us = (!self.histogram.is_empty()).then(|| {
             let at = |q: f64| self.histogram.value_at_quantile(q) as f64 / 1e3;
-            LatencyUs { p50: at(0.5), p99: at(0.99), p999: at(0.999), p9999: at(0.9999), max: self.histogram.max() as f64 / 1e3 }
+            LatencyUs {
+                p50: at(0.5),
+                p99: at(0.99),
+                p999: at(0.999),
+                p9999: at(0.9999),
+                max: self.histogram.max() as f64 / 1e3,
+            }
         });
         counters
     }
@@ -110,10 +120,12 @@ impl CycleTiming {
         if self.histogram.is_empty() {
             return Vec::new();
         }
-        [50.0, 75.0, 90.0, 95.0, 99.0, 99.5, 99.9, 99.95, 99.99, 99.999, 100.0]
-            .iter()
-            .map(|&p| (p, self.histogram.value_at_quantile(p / 100.0) as f64 / 1e3))
-            .collect()
+        [
+            50.0, 75.0, 90.0, 95.0, 99.0, 99.5, 99.9, 99.95, 99.99, 99.999, 100.0,
+        ]
+        .iter()
+        .map(|&p| (p, self.histogram.value_at_quantile(p / 100.0) as f64 / 1e3))
+        .collect()
     }
 }
 
@@ -132,7 +144,15 @@ mod tests {
         t.on_time(5000);
         t.missed();
         let c = t.counters();
-        assert_eq!((c.cycles, c.on_time, c.deadline_misses, c.max_consecutive_misses), (1004, 1001, 3, 2));
+        assert_eq!(
+            (
+                c.cycles,
+                c.on_time,
+                c.deadline_misses,
+                c.max_consecutive_misses
+            ),
+            (1004, 1001, 3, 2)
+        );
         let l = c.latency_us.unwrap();
         assert!(l.p50 <= l.p99 && l.p99 <= l.p999 && l.p999 <= l.max);
         assert!((l.p50 - 500.0).abs() < 5.0, "p50 {}", l.p50);

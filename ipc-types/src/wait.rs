@@ -27,7 +27,9 @@ impl std::str::FromStr for WaitStrategy {
             "event" => Ok(WaitStrategy::Event),
             "spin" => Ok(WaitStrategy::Spin),
             "hybrid" => Ok(WaitStrategy::Hybrid),
-            other => Err(format!("unknown wait strategy `{other}` (expected event, spin or hybrid)")),
+            other => Err(format!(
+                "unknown wait strategy `{other}` (expected event, spin or hybrid)"
+            )),
         }
     }
 }
@@ -63,8 +65,18 @@ pub struct Waiter {
 }
 
 impl Waiter {
-    pub fn new(strategy: WaitStrategy, listener: Listener<Ipc>, spin_ns: u64, wake_early_ns: u64) -> Waiter {
-        Waiter { strategy, listener, spin_ns, wake_early_ns }
+    pub fn new(
+        strategy: WaitStrategy,
+        listener: Listener<Ipc>,
+        spin_ns: u64,
+        wake_early_ns: u64,
+    ) -> Waiter {
+        Waiter {
+            strategy,
+            listener,
+            spin_ns,
+            wake_early_ns,
+        }
     }
 
     pub fn strategy(&self) -> WaitStrategy {
@@ -112,7 +124,7 @@ impl Waiter {
             if now < spin_until {
                 spins = spins.wrapping_add(1);
                 // Checking the flag is a load; doing it every 1024 spins keeps it off the path.
-                if spins % 1024 == 0 && termination::requested() {
+                if spins.is_multiple_of(1024) && termination::requested() {
                     return Ok(Waited::Interrupted);
                 }
                 std::hint::spin_loop();
@@ -124,8 +136,13 @@ impl Waiter {
             // Sleep on the event, but wake at the deadline and at least every 50 ms to
             // notice termination or a dead peer.
             let cap = 50_000_000;
-            let timeout = deadline_ns.map_or(cap, |d| d.saturating_sub(now).min(cap)).max(1_000);
-            match self.listener.timed_wait(|_| {}, Duration::from_nanos(timeout)) {
+            let timeout = deadline_ns
+                .map_or(cap, |d| d.saturating_sub(now).min(cap))
+                .max(1_000);
+            match self
+                .listener
+                .timed_wait(|_| {}, Duration::from_nanos(timeout))
+            {
                 Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
                 Err(e) => return Err(anyhow!("waiting on event failed: {e:?}")),
             }

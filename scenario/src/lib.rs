@@ -30,7 +30,8 @@ impl Scenario {
 
     /// Parses and validates scenario text (no file name in errors).
     pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::parse(text, &e))?;
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| ScenarioError::parse(text, &e))?;
         scenario.validate()?;
         Ok(scenario)
     }

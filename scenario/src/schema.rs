@@ -123,11 +123,21 @@ impl Signal {
             Shape::Constant => [self.offset + a, 0.0, 0.0, 0.0],
             Shape::Cos => {
                 let (s, c) = (w * t).sin_cos();
-                [self.offset + a * c, -a * w * s, -a * w * w * c, a * w * w * w * s]
+                [
+                    self.offset + a * c,
+                    -a * w * s,
+                    -a * w * w * c,
+                    a * w * w * w * s,
+                ]
             }
             Shape::Sin => {
                 let (s, c) = (w * t).sin_cos();
-                [self.offset + a * s, a * w * c, -a * w * w * s, -a * w * w * w * c]
+                [
+                    self.offset + a * s,
+                    a * w * c,
+                    -a * w * w * s,
+                    -a * w * w * w * c,
+                ]
             }
         }
     }
@@ -153,7 +163,11 @@ pub struct SafetyConfig {
 
 impl Default for SafetyConfig {
     fn default() -> Self {
-        SafetyConfig { hold_misses: 10, rearm_on_time: 100, deadline_fraction: 1.0 }
+        SafetyConfig {
+            hold_misses: 10,
+            rearm_on_time: 100,
+            deadline_fraction: 1.0,
+        }
     }
 }
 

@@ -11,7 +11,11 @@ pub enum ScenarioError {
     #[error("{location}{message}")]
     Parse { location: String, message: String },
     #[error("{location}invalid field `{field}`: {reason}")]
-    Invalid { location: String, field: String, reason: String },
+    Invalid {
+        location: String,
+        field: String,
+        reason: String,
+    },
 }
 
 /// A scenario that runs but breaks a documented condition (printed at load, not fatal).
@@ -30,37 +34,60 @@ impl std::fmt::Display for Warning {
 impl ScenarioError {
     pub(crate) fn parse(text: &str, e: &toml::de::Error) -> ScenarioError {
         let location = match e.span() {
-            Some(span) => format!("line {}: ", text[..span.start.min(text.len())].lines().count().max(1)),
+            Some(span) => format!(
+                "line {}: ",
+                text[..span.start.min(text.len())].lines().count().max(1)
+            ),
             None => String::new(),
         };
         // toml's message can span lines; the first line carries the cause.
-        let message = e.message().lines().next().unwrap_or("invalid TOML").trim().to_string();
+        let message = e
+            .message()
+            .lines()
+            .next()
+            .unwrap_or("invalid TOML")
+            .trim()
+            .to_string();
         ScenarioError::Parse { location, message }
     }
 
     pub(crate) fn in_file(self, path: &Path) -> ScenarioError {
         let prefix = |location: String| format!("{}: {}", path.display(), location);
         match self {
-            ScenarioError::Parse { location, message } => {
-                ScenarioError::Parse { location: prefix(location), message }
-            }
-            ScenarioError::Invalid { location, field, reason } => {
-                ScenarioError::Invalid { location: prefix(location), field, reason }
-            }
+            ScenarioError::Parse { location, message } => ScenarioError::Parse {
+                location: prefix(location),
+                message,
+            },
+            ScenarioError::Invalid {
+                location,
+                field,
+                reason,
+            } => ScenarioError::Invalid {
+                location: prefix(location),
+                field,
+                reason,
+            },
             read => read,
         }
     }
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid { location: String::new(), field: field.into(), reason: reason.into() }
+    ScenarioError::Invalid {
+        location: String::new(),
+        field: field.into(),
+        reason: reason.into(),
+    }
 }
 
 fn positive(field: &str, value: f64) -> Result<(), ScenarioError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("must be a positive number, got {value}")))
+        Err(invalid(
+            field,
+            format!("must be a positive number, got {value}"),
+        ))
     }
 }
 
@@ -68,19 +95,29 @@ fn non_negative(field: &str, value: f64) -> Result<(), ScenarioError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("must be a finite number >= 0, got {value}")))
+        Err(invalid(
+            field,
+            format!("must be a finite number >= 0, got {value}"),
+        ))
     }
 }
 
 fn finite(field: &str, value: f64) -> Result<(), ScenarioError> {
-    if value.is_finite() { Ok(()) } else { Err(invalid(field, format!("must be finite, got {value}"))) }
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be finite, got {value}")))
+    }
 }
 
 fn per_joint<T>(field: &str, values: &[T], dof: usize) -> Result<(), ScenarioError> {
     if values.len() == dof {
         Ok(())
     } else {
-        Err(invalid(field, format!("needs one entry per joint ({dof}), got {}", values.len())))
+        Err(invalid(
+            field,
+            format!("needs one entry per joint ({dof}), got {}", values.len()),
+        ))
     }
 }
 
@@ -151,7 +188,10 @@ impl Scenario {
         match &c.nominal {
             NominalConfig::Pendulum(n) => {
                 if dof != 1 {
-                    return Err(invalid("controller.nominal.kind", "`pendulum` needs a one-joint plant"));
+                    return Err(invalid(
+                        "controller.nominal.kind",
+                        "`pendulum` needs a one-joint plant",
+                    ));
                 }
                 finite("controller.nominal.gravity_accel", n.gravity_accel)?;
                 non_negative("controller.nominal.damping", n.damping)?;
@@ -159,7 +199,10 @@ impl Scenario {
             }
             NominalConfig::TwoLink(m) => {
                 if dof != 2 {
-                    return Err(invalid("controller.nominal.kind", "`two_link` needs a two-joint plant"));
+                    return Err(invalid(
+                        "controller.nominal.kind",
+                        "`two_link` needs a two-joint plant",
+                    ));
                 }
                 two_link("controller.nominal", m)?;
             }
@@ -188,7 +231,14 @@ impl Scenario {
 }
 
 fn two_link(prefix: &str, m: &crate::TwoLinkParams) -> Result<(), ScenarioError> {
-    for (name, value) in [("m1", m.m1), ("m2", m.m2), ("l1", m.l1), ("l2", m.l2), ("lc1", m.lc1), ("lc2", m.lc2)] {
+    for (name, value) in [
+        ("m1", m.m1),
+        ("m2", m.m2),
+        ("l1", m.l1),
+        ("l2", m.l2),
+        ("lc1", m.lc1),
+        ("lc2", m.lc2),
+    ] {
         positive(&format!("{prefix}.{name}"), value)?;
     }
     non_negative(&format!("{prefix}.gravity"), m.gravity)?;

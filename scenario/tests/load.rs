@@ -1,7 +1,11 @@
 use scenario::{Scenario, ScenarioError};
 
 fn paper(name: &str) -> String {
-    std::fs::read_to_string(format!("{}/../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    std::fs::read_to_string(format!(
+        "{}/../scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
 }
 
 fn error_of(text: &str) -> String {
@@ -24,7 +28,10 @@ fn paper_scenarios_load() {
 fn unknown_key_is_named() {
     let text = paper("one_link").replace("k = 3.0", "k = 3.0\nkk = 1.0");
     let line = error_of(&text);
-    assert!(line.contains("unknown field `kk`") && line.starts_with("line "), "{line}");
+    assert!(
+        line.contains("unknown field `kk`") && line.starts_with("line "),
+        "{line}"
+    );
 }
 
 #[test]
@@ -52,11 +59,22 @@ fn non_positive_values_name_the_field() {
         ("k = 3.0", "k = -3.0", "controller.law.k"),
         ("l2 = 3.0", "l2 = 0.0", "controller.smdob.l2"),
         ("substeps = 1", "substeps = 0", "plant.substeps"),
-        ("torque_limit = [50.0]", "torque_limit = [50.0, 1.0]", "plant.torque_limit"),
-        ("deadline_fraction = 1.0", "deadline_fraction = 1.5", "plant.safety.deadline_fraction"),
+        (
+            "torque_limit = [50.0]",
+            "torque_limit = [50.0, 1.0]",
+            "plant.torque_limit",
+        ),
+        (
+            "deadline_fraction = 1.0",
+            "deadline_fraction = 1.5",
+            "plant.safety.deadline_fraction",
+        ),
     ] {
         let line = error_of(&paper("one_link").replace(from, to));
-        assert!(line.contains(&format!("`{field}`")), "{from} -> {to}: {line}");
+        assert!(
+            line.contains(&format!("`{field}`")),
+            "{from} -> {to}: {line}"
+        );
     }
 }
 
@@ -76,11 +94,20 @@ fn file_errors_name_the_file() {
 
 #[test]
 fn signal_derivatives_are_consistent() {
-    let s = scenario::Signal { offset: 0.4, amplitude: 0.2, omega: 0.5, shape: scenario::Shape::Cos };
+    let s = scenario::Signal {
+        offset: 0.4,
+        amplitude: 0.2,
+        omega: 0.5,
+        shape: scenario::Shape::Cos,
+    };
     let (t, h) = (1.3, 1e-6);
     let d = s.derivatives(t);
     for i in 0..3 {
         let numeric = (s.derivatives(t + h)[i] - s.derivatives(t - h)[i]) / (2.0 * h);
-        assert!((numeric - d[i + 1]).abs() < 1e-6, "derivative {i}: {numeric} vs {}", d[i + 1]);
+        assert!(
+            (numeric - d[i + 1]).abs() < 1e-6,
+            "derivative {i}: {numeric} vs {}",
+            d[i + 1]
+        );
     }
 }

@@ -1,0 +1,30 @@
+//! The controller: reference trajectory, nominal model, the tracking law of paper Eq. (8)
+//! and the disturbance observers it can be combined with (the paper's SMDOB and others
+//! for comparison). No IPC here: the binaries and the in-process runner call
+//! [`Controller::step`] once per sample.
+//!
+//! Every per-sample function works on fixed arrays ([`Joints`]) and never allocates.
+//! The controller knows only the scenario's `[controller]` section (its nominal model and
+//! gains), never the true plant; the one exception is [`warnings`], a load-time sanity
+//! check that reads the disturbance signal to estimate a gain bound.
+
+mod controller;
+pub mod law;
+pub mod nominal;
+pub mod observer;
+pub mod trajectory;
+
+#[cfg(test)]
+mod testkit;
+
+pub use controller::{ControlOutput, Controller, ControllerError, warnings};
+pub use law::{LawOutput, tracking_law};
+pub use nominal::Nominal;
+pub use observer::Observer;
+pub use trajectory::Reference;
+
+/// The most joints a controller handles; the scenario's limit.
+pub const MAX_DOF: usize = scenario::MAX_DOF;
+
+/// One value per joint; entries at and beyond the model's `dof` are 0.0.
+pub type Joints = [f64; MAX_DOF];

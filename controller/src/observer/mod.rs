@@ -1,0 +1,49 @@
+//! Disturbance observers: each estimates the lumped uncertainty `dbar` of
+//! `qdd = f0(q, dq) + B0(q) u + dbar` (DESIGN.md section 2) from the measured velocity and
+//! the nominal acceleration, one joint at a time.
+//!
+//! Timing convention shared by all: at sample k the law uses [`Observer::estimate`]
+//! (`dhat_k`, built from measurements up to `dq_{k-1}`), then [`Observer::update`] is
+//! given `dq_k` and the nominal acceleration `f0(x_k) + B0(x_k) u_k` of the torque just
+//! computed (held until k+1). A new observer is one file implementing the trait; the loop
+//! ([`crate::Controller`]) does not change.
+
+mod leso;
+mod ndob;
+mod none;
+mod smdob;
+mod smdob_implicit;
+mod sto;
+
+pub use leso::Leso;
+pub use ndob::Ndob;
+pub use none::NoObserver;
+pub use smdob::Smdob;
+pub use smdob_implicit::SmdobImplicit;
+pub use sto::Sto;
+
+use crate::Joints;
+
+pub trait Observer: Send {
+    /// dhat_k: the estimate used in the torque of this sample.
+    fn estimate(&self) -> &Joints;
+    /// xhat_k (velocity estimate) for telemetry; zeros if the observer has none.
+    fn velocity_estimate(&self) -> &Joints;
+    /// Advance from sample k to k+1 given the measured velocity dq_k, the nominal
+    /// acceleration f0(x_k) + B0(x_k) u_k with the torque just computed, and the period h.
+    fn update(&mut self, dq: &Joints, nominal_acc: &Joints, h: f64);
+    /// Bumpless (re)start from the current measurement: xhat = dq, dhat = 0 (or a documented better choice).
+    fn reset(&mut self, dq: &Joints);
+}
+
+/// `sgn` with `sgn(0) = 0`, as the set-valued sign's single-valued selection used by the
+/// explicit discretisations.
+pub(crate) fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}

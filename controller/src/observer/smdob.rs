@@ -1,0 +1,110 @@
+//! The paper's sliding-mode disturbance observer, Eqs. (10)-(11), controller name `smdob`.
+//!
+//! Continuous time, per joint, with `xt = dq - xhat`:
+//! `xhat' = f0 + B0 u + dhat + l1 xt`, `dhat' = -l2 dhat + l3 sgn(xt)`.
+//!
+//! Discretisation: explicit (forward) Euler at the control period h, the sign evaluated at
+//! the current sample (the direct form of the paper's continuous equations):
+//! `xt_k = dq_k - xhat_k`,
+//! `xhat_{k+1} = xhat_k + h (a_k + dhat_k + l1 xt_k)` with `a_k = f0(x_k) + B0(x_k) u_k`,
+//! `dhat_{k+1} = dhat_k + h (-l2 dhat_k + l3 sgn(xt_k))`.
+//! Its linear part has eigenvalues `1 - h l1` and `1 - h l2` (stable for `h l1 < 2`,
+//! `h l2 < 2`). Once sliding, `sgn(xt_k)` switches at the sample rate and `dhat` moves by
+//! about `h l3` every sample: this is the discretisation chattering that
+//! [`super::SmdobImplicit`] removes.
+//!
+//! Initial state `xhat = dhat = 0` (paper Sec. 4).
+
+use super::{Observer, sgn};
+use crate::{Joints, MAX_DOF};
+use scenario::SmdobGains;
+
+#[derive(Debug, Clone)]
+pub struct Smdob {
+    dof: usize,
+    gains: SmdobGains,
+    xhat: Joints,
+    dhat: Joints,
+}
+
+impl Smdob {
+    pub fn new(dof: usize, gains: SmdobGains) -> Smdob {
+        Smdob {
+            dof: dof.min(MAX_DOF),
+            gains,
+            xhat: [0.0; MAX_DOF],
+            dhat: [0.0; MAX_DOF],
+        }
+    }
+}
+
+impl Observer for Smdob {
+    fn estimate(&self) -> &Joints {
+        &self.dhat
+    }
+
+    fn velocity_estimate(&self) -> &Joints {
+        &self.xhat
+    }
+
+    fn update(&mut self, dq: &Joints, nominal_acc: &Joints, h: f64) {
+        let SmdobGains { l1, l2, l3 } = self.gains;
+        for j in 0..self.dof {
+            let xt = dq[j] - self.xhat[j];
+            self.xhat[j] += h * (nominal_acc[j] + self.dhat[j] + l1 * xt);
+            self.dhat[j] += h * (-l2 * self.dhat[j] + l3 * sgn(xt));
+        }
+    }
+
+    fn reset(&mut self, dq: &Joints) {
+        self.xhat = [0.0; MAX_DOF];
+        self.xhat[..self.dof].copy_from_slice(&dq[..self.dof]);
+        self.dhat = [0.0; MAX_DOF];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testkit::*;
+
+    fn smdob() -> Box<Smdob> {
+        Box::new(Smdob::new(1, one_link_gains().smdob.unwrap()))
+    }
+
+    // Sliding with the explicit sign: dhat moves by h l3 = 8e-3 every sample and xt
+    // oscillates over a few samples, so the error is chattering-limited; measured 0.13.
+    #[test]
+    fn smdob_estimates_constant_disturbance_within_0_25() {
+        let e = late_estimate_error(&run_known_plant(smdob(), constant_disturbance, 20.0));
+        assert!(e < 0.25, "max |dhat - d| = {e}");
+    }
+
+    // Measured 0.165.
+    #[test]
+    fn smdob_estimates_sine_disturbance_within_0_25() {
+        let e = late_estimate_error(&run_known_plant(smdob(), sine_disturbance, 20.0));
+        assert!(e < 0.25, "max |dhat - d| = {e}");
+    }
+
+    #[test]
+    fn smdob_update_is_the_explicit_euler_step_of_eqs_10_11() {
+        let g = SmdobGains {
+            l1: 5.0,
+            l2: 3.0,
+            l3: 8.0,
+        };
+        let mut o = Smdob::new(1, g);
+        let h = 1e-3;
+        o.update(
+            &[0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            &[2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            h,
+        );
+        // From xhat = dhat = 0: xt = 0.5 > 0.
+        assert!((o.velocity_estimate()[0] - h * (2.0 + 5.0 * 0.5)).abs() < 1e-15);
+        assert!((o.estimate()[0] - h * 8.0).abs() < 1e-15);
+        o.reset(&[-0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!((o.velocity_estimate()[0], o.estimate()[0]), (-0.25, 0.0));
+    }
+}

@@ -1,0 +1,113 @@
+//! Super-twisting sliding-mode observer (Levant, "Robust exact differentiation via sliding
+//! mode technique", Automatica 34(3) 1998; Davila, Fridman & Levant, "Second-order
+//! sliding-mode observer for mechanical systems", IEEE TAC 50(11) 2005), in the
+//! velocity-measured form where the integral (super-twisting) term is the disturbance
+//! estimate, plus the optional linear term of the generalised algorithm (Moreno & Osorio,
+//! "Strict Lyapunov functions for the super-twisting algorithm", IEEE TAC 57(4) 2012).
+//! Controller name `sto`, gains `[controller.sto] k1, k2, k3`.
+//!
+//! Per joint, with `xt = dq - xhat`:
+//! `xhat' = f0 + B0 u + dhat + k1 |xt|^(1/2) sgn(xt) + k3 xt`, `dhat' = k2 sgn(xt)`.
+//! The error `w = dbar - dhat` obeys `xt' = w - k1 |xt|^(1/2) sgn(xt) - k3 xt`,
+//! `w' = dbar' - k2 sgn(xt)`: the super-twisting algorithm, which reaches `xt = w = 0` in
+//! finite time when `|dbar'| <= C`, `k2 > C` (necessary) and `k1` large enough (Levant 1998,
+//! sufficient: `k1^2 >= 4 C (k2 + C) / (k2 - C)`; his practical choice, used for the
+//! scenario files, is `k1 = 1.5 sqrt(C)`, `k2 = 1.1 C`); `k3 >= 0` only adds damping.
+//!
+//! Discretisation: explicit Euler at the control period h:
+//! `xhat_{k+1} = xhat_k + h (a_k + dhat_k + k1 |xt_k|^(1/2) sgn(xt_k) + k3 xt_k)`,
+//! `dhat_{k+1} = dhat_k + h k2 sgn(xt_k)`. Once sliding, `dhat` chatters by `h k2` per
+//! sample and `xt` stays within O(h^2); the linear term alone is stable for `k3 h < 2`.
+
+use super::{Observer, sgn};
+use crate::{Joints, MAX_DOF};
+use scenario::StoGains;
+
+#[derive(Debug, Clone)]
+pub struct Sto {
+    dof: usize,
+    gains: StoGains,
+    xhat: Joints,
+    dhat: Joints,
+}
+
+impl Sto {
+    pub fn new(dof: usize, gains: StoGains) -> Sto {
+        Sto {
+            dof: dof.min(MAX_DOF),
+            gains,
+            xhat: [0.0; MAX_DOF],
+            dhat: [0.0; MAX_DOF],
+        }
+    }
+}
+
+impl Observer for Sto {
+    fn estimate(&self) -> &Joints {
+        &self.dhat
+    }
+
+    fn velocity_estimate(&self) -> &Joints {
+        &self.xhat
+    }
+
+    fn update(&mut self, dq: &Joints, nominal_acc: &Joints, h: f64) {
+        let StoGains { k1, k2, k3 } = self.gains;
+        for j in 0..self.dof {
+            let xt = dq[j] - self.xhat[j];
+            let s = sgn(xt);
+            self.xhat[j] +=
+                h * (nominal_acc[j] + self.dhat[j] + k1 * xt.abs().sqrt() * s + k3 * xt);
+            self.dhat[j] += h * k2 * s;
+        }
+    }
+
+    fn reset(&mut self, dq: &Joints) {
+        self.xhat = [0.0; MAX_DOF];
+        self.xhat[..self.dof].copy_from_slice(&dq[..self.dof]);
+        self.dhat = [0.0; MAX_DOF];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testkit::*;
+
+    fn sto() -> Box<Sto> {
+        Box::new(Sto::new(1, one_link_gains().sto.unwrap()))
+    }
+
+    // Sliding with the explicit sign: dhat chatters by about h k2 (3.3e-3) per sample
+    // around d, plus the ZOH floor; bound 4 h k2 + floor = 0.0157. Measured 6.8e-3.
+    #[test]
+    fn sto_estimates_constant_disturbance_within_4_h_k2_plus_zoh_floor() {
+        let k2 = one_link_gains().sto.unwrap().k2;
+        let e = late_estimate_error(&run_known_plant(sto(), constant_disturbance, 20.0));
+        assert!(e < 4.0 * 1e-3 * k2 + ZOH_FLOOR, "max |dhat - d| = {e}");
+    }
+
+    // Measured 1.06e-2.
+    #[test]
+    fn sto_estimates_sine_disturbance_within_4_h_k2_plus_zoh_floor() {
+        let k2 = one_link_gains().sto.unwrap().k2;
+        let e = late_estimate_error(&run_known_plant(sto(), sine_disturbance, 20.0));
+        assert!(e < 4.0 * 1e-3 * k2 + ZOH_FLOOR, "max |dhat - d| = {e}");
+    }
+
+    /// Below the Levant condition (k2 < sup|d'|) the estimate cannot keep up with d.
+    #[test]
+    fn sto_loses_the_disturbance_when_k2_is_below_its_rate() {
+        let weak = StoGains {
+            k1: 1.0,
+            k2: 0.5 * SINE_RATE,
+            k3: 0.0,
+        };
+        let e = late_estimate_error(&run_known_plant(
+            Box::new(Sto::new(1, weak)),
+            sine_disturbance,
+            20.0,
+        ));
+        assert!(e > 0.1, "max |dhat - d| = {e}");
+    }
+}

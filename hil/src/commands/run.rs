@@ -1,0 +1,268 @@
+//! `hil run`: one experiment. The default (no options) is the two-link SMDOB experiment
+//! in real time at 1 kHz across the three processes.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use hil::faults::Fault;
+use hil::supervisor::{self, Plan};
+use hil::{offline, runs};
+use ipc_types::cli::Mode;
+use monitor::Summary;
+use scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RunMode {
+    /// Three processes, deterministic, as fast as the IPC allows.
+    Lockstep,
+    /// Three processes, paced by the clock, a deadline on every cycle.
+    Realtime,
+    /// One process, no IPC: the reference the lockstep run must match bit for bit.
+    Offline,
+}
+
+#[derive(Debug, Args)]
+pub struct RunCommand {
+    /// Scenario file.
+    #[arg(long, default_value = "scenarios/two_link.toml")]
+    pub scenario: PathBuf,
+    /// Controller: pd, smdob, smdob-implicit, leso, sto, ndob.
+    #[arg(long, default_value = "smdob")]
+    pub controller: String,
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: RunMode,
+    /// Override the scenario's control rate (Hz).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Override the scenario's duration (s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output directory (default: runs/<run-id>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run id: the namespace of the run's shared-memory services (default: date-time-pid).
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Fault to inject (repeatable): kill:PROC@T, stop:PROC@T:DUR, restart:PROC@T.
+    #[arg(long = "fault")]
+    pub faults: Vec<Fault>,
+    /// Wait strategy of plant and controller: hybrid, event or spin.
+    #[arg(long, default_value = "hybrid")]
+    pub wait: String,
+    /// Pin the plant to this CPU.
+    #[arg(long)]
+    pub plant_cpu: Option<usize>,
+    /// Pin the controller to this CPU.
+    #[arg(long)]
+    pub controller_cpu: Option<usize>,
+    /// Run plant (at this priority) and controller (one below) with SCHED_FIFO.
+    #[arg(long)]
+    pub fifo: Option<i32>,
+    /// mlockall in plant and controller.
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Do not hold the PM QoS wake-up latency request (`/dev/cpu_dma_latency` = 0) that
+    /// plant and controller hold by default in realtime mode.
+    #[arg(long)]
+    pub no_pm_qos: bool,
+    /// Delay every controller answer: fixed:DUR or uniform:MIN..MAX (e.g. uniform:50us..300us).
+    #[arg(long)]
+    pub inject_delay: Option<String>,
+    /// Run without the monitor (no recording, summary from the plant's counters only).
+    #[arg(long)]
+    pub no_monitor: bool,
+    /// Print only the result paths, not the children's messages.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Seconds to wait for each process to come up.
+    #[arg(long, default_value_t = 15.0)]
+    pub startup_timeout: f64,
+}
+
+/// Loads a scenario and applies `--rate`/`--duration`, validating the result.
+pub fn load_scenario(path: &Path, rate: Option<f64>, duration: Option<f64>) -> Result<Scenario> {
+    let mut scenario = Scenario::load(path)?;
+    if let Some(rate) = rate {
+        scenario.run.rate_hz = rate;
+    }
+    if let Some(duration) = duration {
+        scenario.run.duration_s = duration;
+    }
+    scenario
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{e} (after --rate/--duration)"))?;
+    Ok(scenario)
+}
+
+/// The directory of this executable, where the three process binaries are built too.
+pub fn bin_dir() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the hil executable")?;
+    Ok(exe
+        .parent()
+        .context("executable has no directory")?
+        .to_path_buf())
+}
+
+impl RunCommand {
+    pub fn execute(self) -> Result<()> {
+        let scenario = load_scenario(&self.scenario, self.rate, self.duration)?;
+        controller::Controller::from_scenario(&scenario, &self.controller)?;
+        for warning in controller::warnings(&scenario, &self.controller) {
+            eprintln!("hil: {warning}");
+        }
+        let wait: ipc_types::wait::WaitStrategy = self.wait.parse().map_err(anyhow::Error::msg)?;
+        for fault in &self.faults {
+            fault
+                .check_within(scenario.run.duration_s)
+                .map_err(anyhow::Error::msg)?;
+        }
+        if !self.faults.is_empty() && self.mode != RunMode::Realtime {
+            bail!("faults can only be injected in realtime mode");
+        }
+        let run_id = self.run_id.clone().unwrap_or_else(runs::new_run_id);
+        ipc_types::services::validate_run_id(&run_id).map_err(anyhow::Error::msg)?;
+        let out = runs::prepare_out_dir(
+            &self
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("runs").join(&run_id)),
+        )?;
+        let scenario_file = out.join("scenario.toml");
+        std::fs::write(&scenario_file, toml::to_string(&scenario)?)
+            .with_context(|| format!("cannot write {}", scenario_file.display()))?;
+        runs::set_owner_only(&scenario_file)?;
+
+        let mode = match self.mode {
+            RunMode::Offline => return self.run_offline(&scenario, &out),
+            RunMode::Lockstep => Mode::Lockstep,
+            RunMode::Realtime => Mode::Realtime,
+        };
+        let mut plant_args = vec!["--wait".to_string(), wait.to_string()];
+        let mut controller_args = vec![
+            "--wait".to_string(),
+            wait.to_string(),
+            "--controller".into(),
+            self.controller.clone(),
+        ];
+        if !self.no_monitor {
+            plant_args.push("--expect-monitor".into());
+        }
+        if let Some(cpu) = self.plant_cpu {
+            plant_args.extend(["--cpu".into(), cpu.to_string()]);
+        }
+        if let Some(cpu) = self.controller_cpu {
+            controller_args.extend(["--cpu".into(), cpu.to_string()]);
+        }
+        if let Some(priority) = self.fifo {
+            plant_args.extend(["--fifo".into(), priority.to_string()]);
+            controller_args.extend(["--fifo".into(), (priority - 1).max(1).to_string()]);
+        }
+        if mode == Mode::Realtime && !self.no_pm_qos {
+            for args in [&mut plant_args, &mut controller_args] {
+                args.extend(["--cpu-dma-latency".into(), "0".into()]);
+            }
+        }
+        if self.mlockall {
+            plant_args.push("--mlockall".into());
+            controller_args.push("--mlockall".into());
+        }
+        if let Some(delay) = &self.inject_delay {
+            controller_args.extend(["--inject-delay".into(), delay.clone()]);
+        }
+        let plan = Plan {
+            bin_dir: bin_dir()?,
+            run_id: run_id.clone(),
+            out_dir: out.clone(),
+            scenario_file,
+            mode,
+            monitor: !self.no_monitor,
+            plant_args,
+            controller_args,
+            monitor_args: vec!["--controller".into(), self.controller.clone()],
+            faults: self.faults.clone(),
+            startup_timeout: Duration::from_secs_f64(self.startup_timeout),
+            rate_hz: scenario.run.rate_hz,
+            echo: !self.quiet,
+        };
+        let outcome = supervisor::run(&plan)?;
+        std::fs::write(
+            out.join("processes.json"),
+            serde_json::to_string_pretty(&serde_json::json!({
+                "started": outcome.started.iter().map(|(p, pid)| serde_json::json!({"process": p.as_str(), "pid": pid})).collect::<Vec<_>>(),
+                "exits": outcome.exits.iter().map(|(p, pid, how)| serde_json::json!({"process": p.as_str(), "pid": pid, "end": how})).collect::<Vec<_>>(),
+                "faults": outcome.injected,
+            }))? + "\n",
+        )?;
+        report(&out, &run_id)
+    }
+
+    fn run_offline(&self, scenario: &Scenario, out: &Path) -> Result<()> {
+        let run = offline::run(scenario, &self.controller, true)?;
+        let mut summary = Summary::new(scenario, &self.controller, "offline", run.metrics);
+        summary.recording.samples = run.records.len() as u64;
+        summary.write_json(out.join("summary.json"))?;
+        let title = format!("{} / {} (offline)", scenario.name, self.controller);
+        monitor::plot_tracking(&run.records, &out.join("tracking.png"), &title)?;
+        monitor::plot_effort(&run.records, &out.join("effort.png"), &title)?;
+        eprintln!(
+            "hil: offline run: {} cycles in {:.3} s ({:.0} cycles/s)",
+            run.records.len(),
+            run.loop_seconds,
+            run.records.len() as f64 / run.loop_seconds
+        );
+        report(out, "offline")
+    }
+}
+
+/// Prints the headline numbers and where the results are.
+fn report(out: &Path, run_id: &str) -> Result<()> {
+    let path = out.join("summary.json");
+    let summary = match Summary::read_json(&path) {
+        Ok(s) => s,
+        Err(_) => {
+            println!(
+                "run {run_id}: no summary was written (no monitor?); results in {}",
+                out.display()
+            );
+            return Ok(());
+        }
+    };
+    let fmt = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!(
+        "run {run_id}: {} / {} / {} at {} Hz for {} s: {} cycles, {} recorded, {} lost",
+        summary.scenario,
+        summary.controller,
+        summary.mode,
+        summary.rate_hz,
+        summary.duration_s,
+        summary.cycles,
+        summary.recording.samples,
+        summary.recording.lost
+    );
+    println!(
+        "  rms e1 second half     [{}] rad",
+        fmt(&summary.tracking.rms_e1_second_half)
+    );
+    println!(
+        "  rms dtilde second half [{}]",
+        fmt(&summary.estimation.rms_dtilde_second_half)
+    );
+    if let Some(l) = &summary.timing.latency_us {
+        println!(
+            "  latency us p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}   deadline misses {}",
+            l.p50,
+            l.p99,
+            l.p999,
+            l.max,
+            summary.timing.deadline_misses.unwrap_or(0)
+        );
+    }
+    println!("results: {}", out.display());
+    Ok(())
+}

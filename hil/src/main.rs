@@ -1,0 +1,36 @@
+//! `hil`: the command behind `./launch.sh`. One file per command under `commands/`.
+
+mod commands;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Hardware-in-the-loop robot control over shared memory: run a controller process
+/// against a simulated robot process, exactly as against the real robot.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run one experiment across plant, controller and monitor (or in-process: --mode offline).
+    Run(commands::run::RunCommand),
+}
+
+fn main() -> ExitCode {
+    ipc_types::link::termination::install();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(c) => c.execute(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hil: error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}

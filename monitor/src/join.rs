@@ -1,0 +1,344 @@
+//! Joins the plant's state and truth with the controller's telemetry into one
+//! [`CycleRecord`] per cycle, in cycle order, and counts samples lost on the way
+//! (gaps in each stream's sequence numbers).
+//!
+//! A cycle whose telemetry never comes (the controller was stalled or dead) is still
+//! recorded once the plant is `lag` cycles further, with `e1` computed from the
+//! reference and the flag [`NO_TELEMETRY`]; it is kept out of the metrics, which need
+//! the controller's estimate.
+
+use crate::{CycleRecord, Joints, MAX_DOF};
+use ipc_types::messages::{State, Telemetry, Truth};
+use scenario::Signal;
+
+/// Record flag (above the plant's cycle flags): the controller's telemetry is missing.
+pub const NO_TELEMETRY: u32 = 1 << 16;
+
+const RING: usize = 1 << 16;
+
+#[derive(Clone, Copy, Default)]
+struct Slot {
+    seq: u64,
+    state: Option<State>,
+    truth: Option<Truth>,
+    telemetry: Option<Telemetry>,
+}
+
+/// Counts samples missing from one stream's contiguous sequence.
+#[derive(Debug, Default, Clone, Copy)]
+struct GapCounter {
+    last: Option<u64>,
+    lost: u64,
+}
+
+impl GapCounter {
+    fn see(&mut self, seq: u64) {
+        if let Some(last) = self.last
+            && seq > last + 1
+        {
+            self.lost += seq - last - 1;
+        }
+        if self.last.is_none_or(|last| seq > last) {
+            self.last = Some(seq);
+        }
+    }
+}
+
+pub struct Joiner {
+    dof: usize,
+    reference: Vec<Signal>,
+    ring: Vec<Slot>,
+    next: Option<u64>,
+    /// Emit without telemetry once the plant's truth is this many cycles ahead
+    /// (`u64::MAX`: wait until `flush`, as lockstep must).
+    lag: u64,
+    newest_truth: Option<u64>,
+    states: GapCounter,
+    truths: GapCounter,
+    telemetry: GapCounter,
+    telemetry_source: Option<u64>,
+    without_telemetry: u64,
+}
+
+impl Joiner {
+    pub fn new(dof: usize, reference: &[Signal], lag: u64) -> Joiner {
+        Joiner {
+            dof,
+            reference: reference.to_vec(),
+            ring: vec![
+                Slot {
+                    seq: u64::MAX,
+                    ..Slot::default()
+                };
+                RING
+            ],
+            next: None,
+            lag,
+            newest_truth: None,
+            states: GapCounter::default(),
+            truths: GapCounter::default(),
+            telemetry: GapCounter::default(),
+            telemetry_source: None,
+            without_telemetry: 0,
+        }
+    }
+
+    fn slot(&mut self, seq: u64) -> Option<&mut Slot> {
+        // Older than what was already emitted: too late to join.
+        if self.next.is_some_and(|n| seq < n) {
+            return None;
+        }
+        let slot = &mut self.ring[seq as usize % RING];
+        if slot.seq != seq {
+            *slot = Slot {
+                seq,
+                ..Slot::default()
+            };
+        }
+        Some(slot)
+    }
+
+    pub fn on_state(&mut self, s: &State) {
+        self.states.see(s.seq);
+        self.next.get_or_insert(s.seq);
+        if let Some(slot) = self.slot(s.seq) {
+            slot.state = Some(*s);
+        }
+    }
+
+    pub fn on_truth(&mut self, t: &Truth) {
+        self.truths.see(t.seq);
+        self.newest_truth = Some(self.newest_truth.map_or(t.seq, |n| n.max(t.seq)));
+        if let Some(slot) = self.slot(t.seq) {
+            slot.truth = Some(*t);
+        }
+    }
+
+    pub fn on_telemetry(&mut self, m: &Telemetry) {
+        if self.telemetry_source != Some(m.controller_id) {
+            // A new controller incarnation counts from 0 again.
+            self.telemetry_source = Some(m.controller_id);
+            self.telemetry.last = None;
+        }
+        self.telemetry.see(m.count);
+        if let Some(slot) = self.slot(m.seq) {
+            slot.telemetry = Some(*m);
+        }
+    }
+
+    /// Samples lost in transport so far (gaps in any stream).
+    pub fn lost(&self) -> u64 {
+        self.states.lost + self.truths.lost + self.telemetry.lost
+    }
+
+    /// Cycles recorded without the controller's telemetry.
+    pub fn without_telemetry(&self) -> u64 {
+        self.without_telemetry
+    }
+
+    /// The next cycle to emit.
+    pub fn next_cycle(&self) -> Option<u64> {
+        self.next
+    }
+
+    /// Emits, in order, every cycle that is complete (or old enough to give up on its
+    /// telemetry). `emit(record, has_telemetry)`.
+    pub fn drain(&mut self, mut emit: impl FnMut(&CycleRecord, bool)) {
+        self.emit_until(false, &mut emit);
+    }
+
+    /// Emits everything still pending (end of run, or the plant is gone).
+    pub fn flush(&mut self, mut emit: impl FnMut(&CycleRecord, bool)) {
+        self.emit_until(true, &mut emit);
+    }
+
+    fn emit_until(&mut self, flushing: bool, emit: &mut impl FnMut(&CycleRecord, bool)) {
+        let Some(newest) = self.newest_truth else {
+            return;
+        };
+        while let Some(n) = self.next {
+            if n > newest {
+                return;
+            }
+            let give_up = flushing || newest.saturating_sub(n) >= self.lag;
+            let slot = self.ring[n as usize % RING];
+            let here = slot.seq == n;
+            match (
+                here.then_some(slot.state).flatten(),
+                here.then_some(slot.truth).flatten(),
+                here.then_some(slot.telemetry).flatten(),
+            ) {
+                (Some(state), Some(truth), Some(telemetry)) => {
+                    emit(&self.record(&state, &truth, Some(&telemetry)), true)
+                }
+                (Some(state), Some(truth), None) if give_up => {
+                    self.without_telemetry += 1;
+                    emit(&self.record(&state, &truth, None), false)
+                }
+                // Lost state or truth (already counted as a gap): skip the cycle.
+                (None, _, _) | (_, None, _) if give_up => {}
+                _ => return,
+            }
+            self.next = Some(n + 1);
+        }
+    }
+
+    fn record(&self, state: &State, truth: &Truth, telemetry: Option<&Telemetry>) -> CycleRecord {
+        let mut r = CycleRecord::zeroed(state.seq, state.t, self.dof as u32);
+        r.q = state.q;
+        r.dq = state.dq;
+        r.u = truth.applied_u;
+        r.qdd_true = truth.qdd;
+        r.disturbance = truth.disturbance;
+        r.latency_ns = truth.latency_ns;
+        r.flags = truth.flags;
+        match telemetry {
+            Some(m) => {
+                r.qd = m.qd;
+                r.e1 = m.e1;
+                r.dhat = m.dhat;
+                r.xhat = m.xhat;
+                r.nominal_acc = m.nominal_acc;
+            }
+            None => {
+                let mut qd: Joints = [0.0; MAX_DOF];
+                for (j, signal) in self.reference.iter().enumerate().take(self.dof) {
+                    qd[j] = signal.value(state.t);
+                    r.e1[j] = qd[j] - state.q[j];
+                }
+                r.qd = qd;
+                r.flags |= NO_TELEMETRY;
+            }
+        }
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scenario::Shape;
+
+    fn state(seq: u64) -> State {
+        let mut q = [0.0; MAX_DOF];
+        q[0] = seq as f64;
+        State {
+            seq,
+            stamp_ns: 0,
+            t: seq as f64 * 1e-3,
+            dof: 1,
+            flags: 0,
+            q,
+            dq: [0.0; MAX_DOF],
+        }
+    }
+    fn truth(seq: u64) -> Truth {
+        Truth {
+            seq,
+            stamp_ns: 0,
+            t: seq as f64 * 1e-3,
+            dof: 1,
+            flags: 0,
+            latency_ns: 5,
+            qdd: [1.0; MAX_DOF],
+            disturbance: [0.0; MAX_DOF],
+            applied_u: [2.0; MAX_DOF],
+        }
+    }
+    fn telemetry(seq: u64, count: u64) -> Telemetry {
+        Telemetry {
+            seq,
+            stamp_ns: 0,
+            t: seq as f64 * 1e-3,
+            count,
+            controller_id: 7,
+            dof: 1,
+            _reserved: 0,
+            qd: [0.5; MAX_DOF],
+            e1: [0.25; MAX_DOF],
+            dhat: [0.1; MAX_DOF],
+            xhat: [0.0; MAX_DOF],
+            nominal_acc: [0.9; MAX_DOF],
+            u: [2.0; MAX_DOF],
+        }
+    }
+    fn reference() -> Vec<Signal> {
+        vec![Signal {
+            offset: 1.0,
+            amplitude: 0.0,
+            omega: 0.0,
+            shape: Shape::Constant,
+        }]
+    }
+
+    #[test]
+    fn joins_out_of_order_arrivals_in_cycle_order() {
+        let mut j = Joiner::new(1, &reference(), u64::MAX);
+        for k in 0..10 {
+            j.on_state(&state(k));
+        }
+        for k in (0..10).rev() {
+            j.on_telemetry(&telemetry(k, k));
+            j.on_truth(&truth(k));
+        }
+        let mut cycles = Vec::new();
+        j.drain(|r, full| {
+            assert!(full);
+            cycles.push(r.cycle)
+        });
+        assert_eq!(cycles, (0..10).collect::<Vec<_>>());
+        assert_eq!(j.lost(), 0);
+    }
+
+    #[test]
+    fn waits_for_telemetry_then_gives_up_after_the_lag() {
+        let mut j = Joiner::new(1, &reference(), 3);
+        for k in 0..6 {
+            j.on_state(&state(k));
+            j.on_truth(&truth(k));
+        }
+        j.on_telemetry(&telemetry(0, 0));
+        let mut got = Vec::new();
+        j.drain(|r, full| got.push((r.cycle, full, r.e1[0])));
+        // Cycle 0 is complete; 1 and 2 are 3+ cycles old: recorded without telemetry,
+        // e1 from the reference (1.0 - q).
+        assert_eq!(
+            got,
+            vec![(0, true, 0.25), (1, false, 0.0), (2, false, -1.0)]
+        );
+        assert_eq!(j.without_telemetry(), 2);
+        let mut rest = Vec::new();
+        j.flush(|r, _| rest.push(r.cycle));
+        assert_eq!(rest, vec![3, 4, 5]);
+    }
+
+    #[test]
+    fn gaps_in_each_stream_count_as_lost() {
+        let mut j = Joiner::new(1, &reference(), u64::MAX);
+        for k in [0, 1, 4, 5] {
+            j.on_state(&state(k));
+        }
+        for k in [0, 1, 2, 3, 5] {
+            j.on_truth(&truth(k));
+        }
+        for (k, count) in [(0, 0), (1, 1), (5, 5)] {
+            j.on_telemetry(&telemetry(k, count));
+        }
+        // state: 2 missing, truth: 1 missing, telemetry: 3 missing.
+        assert_eq!(j.lost(), 6);
+        let mut got = Vec::new();
+        j.flush(|r, full| got.push((r.cycle, full)));
+        assert_eq!(got, vec![(0, true), (1, true), (5, true)]);
+    }
+
+    #[test]
+    fn a_new_controller_restarts_the_telemetry_count() {
+        let mut j = Joiner::new(1, &reference(), u64::MAX);
+        j.on_telemetry(&telemetry(0, 0));
+        j.on_telemetry(&telemetry(1, 1));
+        let mut restarted = telemetry(50, 0);
+        restarted.controller_id = 8;
+        j.on_telemetry(&restarted);
+        assert_eq!(j.lost(), 0);
+    }
+}

@@ -1,0 +1,176 @@
+//! One joined control cycle and the discrete events of a run.
+
+use crate::{Joints, MAX_DOF};
+use serde::{Deserialize, Serialize};
+
+/// One control cycle k as the monitor stores it: the plant's measured state, the
+/// controller's telemetry and the plant's ground truth, joined on the cycle number.
+/// Every metric and figure is computed from a sequence of these.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CycleRecord {
+    pub cycle: u64,
+    /// Time of the state sample, in seconds from the start of the run.
+    pub t: f64,
+    pub dof: u32,
+    /// Measured joint positions and velocities at cycle k (plant).
+    #[serde(with = "joints_serde")]
+    pub q: Joints,
+    #[serde(with = "joints_serde")]
+    pub dq: Joints,
+    /// Reference `qd` and tracking error `e1 = qd - q` (controller telemetry).
+    #[serde(with = "joints_serde")]
+    pub qd: Joints,
+    #[serde(with = "joints_serde")]
+    pub e1: Joints,
+    /// Torque the plant applied this cycle (after saturation or hold).
+    #[serde(with = "joints_serde")]
+    pub u: Joints,
+    /// Observer estimate `dhat_k` used in `u_k`, and the velocity estimate `xhat`.
+    #[serde(with = "joints_serde")]
+    pub dhat: Joints,
+    #[serde(with = "joints_serde")]
+    pub xhat: Joints,
+    /// `f0(x_k) + B0(x_k) u_k` as the controller computed it.
+    #[serde(with = "joints_serde")]
+    pub nominal_acc: Joints,
+    /// Ground truth from the plant: true acceleration and disturbance d(t).
+    #[serde(with = "joints_serde")]
+    pub qdd_true: Joints,
+    #[serde(with = "joints_serde")]
+    pub disturbance: Joints,
+    /// State sent -> matching torque received at the plant; 0 if none or lockstep.
+    pub latency_ns: u64,
+    /// Plant cycle flags (bit meanings belong to ipc-types; stored as they come).
+    pub flags: u32,
+}
+
+impl CycleRecord {
+    /// A record of `dof` joints with every value zero (a base for building records).
+    pub fn zeroed(cycle: u64, t: f64, dof: u32) -> Self {
+        let z = [0.0; MAX_DOF];
+        Self {
+            cycle,
+            t,
+            dof,
+            q: z,
+            dq: z,
+            qd: z,
+            e1: z,
+            u: z,
+            dhat: z,
+            xhat: z,
+            nominal_acc: z,
+            qdd_true: z,
+            disturbance: z,
+            latency_ns: 0,
+            flags: 0,
+        }
+    }
+
+    /// Lumped uncertainty `dbar_k = qdd_true_k - (f0(x_k) + B0(x_k) u_k)` (DESIGN.md section 2).
+    pub fn dbar(&self) -> Joints {
+        let mut out = [0.0; MAX_DOF];
+        for ((o, a), n) in out.iter_mut().zip(&self.qdd_true).zip(&self.nominal_acc) {
+            *o = a - n;
+        }
+        out
+    }
+
+    /// Estimation error `dtilde_k = dbar_k - dhat_k`.
+    pub fn dtilde(&self) -> Joints {
+        let mut out = self.dbar();
+        for (o, h) in out.iter_mut().zip(&self.dhat) {
+            *o -= h;
+        }
+        out
+    }
+}
+
+/// Serde for [`Joints`] that drops trailing `+0.0` entries (the unused joints beyond
+/// `dof`), so a 2-joint record costs 2 numbers per field, not MAX_DOF; reading fills
+/// them back with `+0.0`, so the round trip is bit-exact.
+pub(crate) mod joints_serde {
+    use crate::{Joints, MAX_DOF};
+    use serde::de::{Error, SeqAccess, Visitor};
+    use serde::{Deserializer, Serializer};
+    use std::fmt;
+
+    pub fn serialize<S: Serializer>(v: &Joints, s: S) -> Result<S::Ok, S::Error> {
+        let len = v
+            .iter()
+            .rposition(|x| x.to_bits() != 0)
+            .map_or(0, |i| i + 1);
+        s.collect_seq(&v[..len])
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Joints, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Joints;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "at most {MAX_DOF} numbers")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<Joints, A::Error> {
+                let mut out = [0.0; MAX_DOF];
+                let mut n = 0;
+                while let Some(x) = a.next_element::<f64>()? {
+                    if n == MAX_DOF {
+                        return Err(A::Error::invalid_length(n + 1, &self));
+                    }
+                    out[n] = x;
+                    n += 1;
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_seq(V)
+    }
+}
+
+/// A discrete event of the run: a fault, a plant safety reaction, a recovery.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventRecord {
+    pub cycle: u64,
+    /// Run time in seconds.
+    pub t: f64,
+    /// Clock stamp of the event (CLOCK_MONOTONIC ns, as the plant reports it).
+    pub stamp_ns: u64,
+    /// Short machine-readable kind, e.g. "safe_stop".
+    pub kind: String,
+    /// Human-readable detail.
+    pub detail: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dbar_and_dtilde_follow_their_definitions() {
+        let mut r = CycleRecord::zeroed(3, 0.003, 2);
+        r.qdd_true[..2].copy_from_slice(&[1.5, -2.0]);
+        r.nominal_acc[..2].copy_from_slice(&[0.5, 1.0]);
+        r.dhat[..2].copy_from_slice(&[0.25, -4.0]);
+        assert_eq!(&r.dbar()[..3], &[1.0, -3.0, 0.0]);
+        assert_eq!(&r.dtilde()[..3], &[0.75, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn joints_encoding_is_bit_exact_and_trims_unused_joints() {
+        let cfg = bincode::config::standard();
+        let mut r = CycleRecord::zeroed(7, 0.007, 2);
+        r.q[..2].copy_from_slice(&[1.0, -0.0]); // -0.0 is not trimmed
+        r.u[..2].copy_from_slice(&[0.0, 3.5]);
+        r.dq[MAX_DOF - 1] = f64::MIN_POSITIVE;
+        let bytes = bincode::serde::encode_to_vec(r, cfg).unwrap();
+        let (back, _): (CycleRecord, usize) =
+            bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+        assert_eq!(back.q[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back.dq, r.dq);
+        assert_eq!(back, r);
+        // 3 fields with data (2 + 2 + 7 numbers) and 8 empty ones, plus a few scalars.
+        assert!(bytes.len() < 8 * 11 + 11 + 40, "{} bytes", bytes.len());
+        let too_long = serde_json::json!([1, 2, 3, 4, 5, 6, 7, 8]);
+        assert!(joints_serde::deserialize(too_long).is_err());
+    }
+}
