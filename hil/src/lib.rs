@@ -6,7 +6,11 @@
 //!   propagates failures and cleans up.
 //! - [`faults`]: the `--fault` schedule.
 //! - [`runs`]: run ids and output directories.
+//! - [`bench`]: the latency baselines (shared cache line, raw iceoryx2, Unix socket).
+//! - [`compare`]: the controller comparison and the SMDOB rate sweep (`hil compare`).
 
+pub mod bench;
+pub mod compare;
 pub mod faults;
 pub mod offline;
 pub mod runs;

@@ -18,6 +18,11 @@ struct Cli {
 enum Command {
     /// Run one experiment across plant, controller and monitor (or in-process: --mode offline).
     Run(commands::run::RunCommand),
+    /// Compare the controllers on the paper scenarios and sweep the SMDOB's control rate.
+    Compare(commands::compare::CompareCommand),
+    /// The second process of a benchmark baseline (started by `hil::bench`, not by hand).
+    #[command(hide = true)]
+    BenchPeer(hil::bench::PeerCommand),
 }
 
 fn main() -> ExitCode {
@@ -25,6 +30,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(c) => c.execute(),
+        Command::Compare(c) => c.execute(),
+        Command::BenchPeer(c) => c.execute(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

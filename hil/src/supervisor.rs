@@ -389,6 +389,7 @@ pub fn run(plan: &Plan) -> Result<Outcome> {
     drop(session.children);
     drop(link);
     link::remove_dead_nodes(&plan.run_id)?;
+    link::remove_run_files(&plan.run_id)?;
     result.map(|()| outcome)
 }
 

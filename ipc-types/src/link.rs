@@ -119,6 +119,27 @@ pub fn remove_dead_nodes(run_id: &str) -> Result<usize> {
     Ok(count)
 }
 
+/// Once no node of a run is left, removes the run's remaining files in `/dev/shm` (the
+/// per-prefix management counter iceoryx2 keeps after every port is gone). Returns the
+/// paths removed; does nothing while any node of the run exists.
+pub fn remove_run_files(run_id: &str) -> Result<Vec<std::path::PathBuf>> {
+    if !list_nodes(run_id)?.is_empty() {
+        return Ok(Vec::new());
+    }
+    let prefix = services::run_prefix(run_id);
+    let mut removed = Vec::new();
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(&prefix)
+                && std::fs::remove_file(entry.path()).is_ok()
+            {
+                removed.push(entry.path());
+            }
+        }
+    }
+    Ok(removed)
+}
+
 /// One process's connection to a run.
 pub struct Link {
     run_id: String,

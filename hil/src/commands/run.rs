@@ -46,7 +46,7 @@ pub struct RunCommand {
     pub run_id: Option<String>,
     /// Fault to inject (repeatable): kill:PROC@T, stop:PROC@T:DUR, restart:PROC@T.
     #[arg(long = "fault")]
-    pub faults: Vec<Fault>,
+    pub faults: Vec<String>,
     /// Wait strategy of plant and controller: hybrid, event or spin.
     #[arg(long, default_value = "hybrid")]
     pub wait: String,
@@ -112,12 +112,19 @@ impl RunCommand {
             eprintln!("hil: {warning}");
         }
         let wait: ipc_types::wait::WaitStrategy = self.wait.parse().map_err(anyhow::Error::msg)?;
-        for fault in &self.faults {
+        // Parsed here rather than by clap so a bad spec is one line, like every other error.
+        let faults: Vec<Fault> = self
+            .faults
+            .iter()
+            .map(|f| f.parse())
+            .collect::<Result<_, String>>()
+            .map_err(anyhow::Error::msg)?;
+        for fault in &faults {
             fault
                 .check_within(scenario.run.duration_s)
                 .map_err(anyhow::Error::msg)?;
         }
-        if !self.faults.is_empty() && self.mode != RunMode::Realtime {
+        if !faults.is_empty() && self.mode != RunMode::Realtime {
             bail!("faults can only be injected in realtime mode");
         }
         let run_id = self.run_id.clone().unwrap_or_else(runs::new_run_id);
@@ -180,7 +187,7 @@ impl RunCommand {
             plant_args,
             controller_args,
             monitor_args: vec!["--controller".into(), self.controller.clone()],
-            faults: self.faults.clone(),
+            faults,
             startup_timeout: Duration::from_secs_f64(self.startup_timeout),
             rate_hz: scenario.run.rate_hz,
             echo: !self.quiet,

@@ -1,0 +1,81 @@
+//! A CPU hog for the "under load" variants of the benchmarks: `N` processes
+//! (`hil bench-peer hog`) at normal priority, unpinned, each burning a whole core with a
+//! mix of integer arithmetic and memory traffic over a private 4 MiB buffer (larger than
+//! this machine's per-core L2, so it also evicts the measured processes' cache lines and
+//! competes for memory bandwidth, as a real neighbour would). They run until the [`Hog`]
+//! is dropped (SIGKILL), and die with the process that started them.
+
+use super::{Peer, PeerReport, die_with_parent, signal_ready};
+use anyhow::Result;
+use std::hint::black_box;
+
+/// Bytes of memory each hog process sweeps.
+pub const BUFFER_BYTES: usize = 4 << 20;
+
+/// Running hog processes; killed and reaped on drop.
+pub struct Hog {
+    processes: Vec<Peer>,
+}
+
+impl Hog {
+    /// Starts `threads` hog processes and waits until each is running.
+    pub fn start(threads: usize) -> Result<Hog> {
+        let mut processes = Vec::with_capacity(threads);
+        for _ in 0..threads {
+            let mut peer = Peer::spawn(&["hog".into()])?;
+            peer.wait_ready()?;
+            processes.push(peer);
+        }
+        Ok(Hog { processes })
+    }
+
+    /// Hog processes started.
+    pub fn processes(&self) -> usize {
+        self.processes.len()
+    }
+
+    /// Process ids of the hog processes.
+    pub fn pids(&self) -> Vec<u32> {
+        self.processes.iter().map(|p| p.pid()).collect()
+    }
+
+    /// Hog processes still running (one that died would make an "under load" figure lie).
+    pub fn running(&mut self) -> usize {
+        self.processes
+            .iter_mut()
+            .map(|p| p.exited())
+            .filter(|&gone| !gone)
+            .count()
+    }
+}
+
+/// The hog process: never returns (killed by its parent, or by `PR_SET_PDEATHSIG`).
+pub(crate) fn peer() -> Result<()> {
+    // Not pinned, default priority and timer slack: the scheduler places hogs as it
+    // would any other load.
+    die_with_parent();
+    let words = BUFFER_BYTES / 8;
+    let mut buffer = vec![1u64; words];
+    signal_ready(&PeerReport {
+        pinned: "unpinned".into(),
+        pm_qos: "untouched".into(),
+    })?;
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15 ^ u64::from(std::process::id());
+    loop {
+        // A sequential sweep (bandwidth) ...
+        for i in (0..words).step_by(8) {
+            buffer[i] = buffer[i].wrapping_add(x);
+        }
+        // ... then random read-modify-writes (cache and TLB misses) with arithmetic
+        // (a 64-bit LCG and a multiply-xorshift) between them.
+        for _ in 0..(words / 8) {
+            x = x
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let i = ((x >> 33) as usize) % words;
+            let v = buffer[i].wrapping_mul(0xff51_afd7_ed55_8ccd);
+            buffer[i] = v ^ (v >> 29);
+        }
+        black_box(&mut buffer);
+    }
+}

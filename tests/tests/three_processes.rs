@@ -1,0 +1,223 @@
+//! The three processes over iceoryx2, started through `hil run` as a user would.
+
+use hil_tests::*;
+use std::time::Duration;
+
+const LONG: Duration = Duration::from_secs(120);
+
+fn run(args: &[&str], out: &std::path::Path, id: &str) -> serde_json::Value {
+    let out_s = out.to_string_lossy();
+    let mut all: Vec<&str> = vec!["run", "--quiet", "--out", &out_s, "--run-id", id];
+    all.extend_from_slice(args);
+    let output = hil(&all, LONG);
+    assert_success(&output, &format!("hil {}", all.join(" ")));
+    read_json(&out.join("summary.json"))
+}
+
+/// The groups that must match bit for bit (f64 values compared through their JSON text,
+/// which serde_json writes shortest-roundtrip, so equal text means equal bits).
+fn numbers(summary: &serde_json::Value) -> String {
+    ["tracking", "estimation", "effort"]
+        .iter()
+        .map(|g| summary[g].to_string())
+        .collect::<Vec<_>>()
+        .join("|")
+}
+
+#[test]
+fn lockstep_equals_in_process_bit_for_bit_for_both_paper_scenarios() {
+    let _rt = realtime_lock();
+    for name in ["one_link", "two_link"] {
+        for controller in ["smdob", "pd"] {
+            let scenario = scenario(name);
+            let scenario = scenario.to_string_lossy();
+            let offline_dir = TempDir::new("offline");
+            let lockstep_dir = TempDir::new("lockstep");
+            let common = ["--scenario", &scenario, "--controller", controller];
+            let offline = run(
+                &[&common[..], &["--mode", "offline"]].concat(),
+                offline_dir.path(),
+                &run_id("off"),
+            );
+            let id = run_id("lockstep");
+            let lockstep = run(
+                &[&common[..], &["--mode", "lockstep"]].concat(),
+                lockstep_dir.path(),
+                &id,
+            );
+            assert_eq!(
+                numbers(&offline),
+                numbers(&lockstep),
+                "{name}/{controller}: lockstep differs from in-process"
+            );
+            assert_eq!(lockstep["mode"], "lockstep");
+            assert_eq!(lockstep["recording"]["samples"], lockstep["cycles"]);
+            assert_eq!(lockstep["recording"]["lost"], 0);
+            for p in ["plant", "controller", "monitor"] {
+                assert!(
+                    lockstep["processes"][p].as_u64().is_some_and(|pid| pid > 0),
+                    "{p} pid missing"
+                );
+            }
+            assert!(
+                shared_memory_of(&id).is_empty(),
+                "shared memory left: {:?}",
+                shared_memory_of(&id)
+            );
+        }
+    }
+}
+
+#[test]
+fn realtime_run_at_1khz_completes_with_consistent_counts() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("rt");
+    let id = run_id("rt");
+    let s = run(
+        &[
+            "--duration",
+            "3",
+            "--scenario",
+            &scenario("two_link").to_string_lossy(),
+        ],
+        dir.path(),
+        &id,
+    );
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["rate_hz"], 1000.0);
+    assert_eq!(s["cycles"], 3000, "cycles = rate x duration");
+    assert_eq!(s["recording"]["samples"], 3000, "one sample per cycle");
+    assert_eq!(s["recording"]["lost"], 0);
+    let l = &s["timing"]["latency_us"];
+    let (p50, p99, p999, max) = (
+        l["p50"].as_f64().unwrap(),
+        l["p99"].as_f64().unwrap(),
+        l["p999"].as_f64().unwrap(),
+        l["max"].as_f64().unwrap(),
+    );
+    assert!(
+        p50 > 0.0 && p50 <= p99 && p99 <= p999 && p999 <= max,
+        "percentiles out of order: {l}"
+    );
+    let misses = s["timing"]["deadline_misses"].as_u64().unwrap();
+    assert!(misses < 3000, "every cycle missed");
+    // The plant's own counters agree with the summary.
+    let plant = read_json(&dir.path().join("plant_timing.json"));
+    assert_eq!(plant["cycles"], 3000);
+    assert_eq!(
+        plant["counters"]["deadline_misses"].as_u64().unwrap(),
+        misses
+    );
+    for png in ["tracking.png", "effort.png"] {
+        assert!(
+            std::fs::metadata(dir.path().join(png))
+                .map(|m| m.len() > 1000)
+                .unwrap_or(false),
+            "{png} missing"
+        );
+    }
+    assert!(dir.path().join("recording-0.bin").exists());
+    assert!(
+        processes_mentioning(&id).is_empty(),
+        "processes left running"
+    );
+    assert!(
+        shared_memory_of(&id).is_empty(),
+        "shared memory left: {:?}",
+        shared_memory_of(&id)
+    );
+}
+
+#[test]
+fn two_simultaneous_runs_with_different_ids_both_succeed() {
+    let _rt = realtime_lock();
+    let (dir_a, dir_b) = (TempDir::new("a"), TempDir::new("b"));
+    let (id_a, id_b) = (run_id("a"), run_id("b"));
+    let spawn_run = |dir: &TempDir, id: &str, mode: &str| {
+        let out = dir.path().to_string_lossy().into_owned();
+        spawn(
+            "hil",
+            &[
+                "run",
+                "--quiet",
+                "--mode",
+                mode,
+                "--duration",
+                "2",
+                "--out",
+                &out,
+                "--run-id",
+                id,
+            ],
+        )
+    };
+    // One real-time and one lockstep run side by side: the lockstep one is as fast as
+    // it can be, the worst neighbour for the real-time one.
+    let a = spawn_run(&dir_a, &id_a, "realtime");
+    let b = spawn_run(&dir_b, &id_b, "lockstep");
+    let (out_a, out_b) = (a.wait_output(LONG), b.wait_output(LONG));
+    assert_success(&out_a, "realtime run a");
+    assert_success(&out_b, "lockstep run b");
+    for dir in [&dir_a, &dir_b] {
+        let s = read_json(&dir.path().join("summary.json"));
+        assert_eq!(s["cycles"], 2000);
+        assert_eq!(s["recording"]["samples"], 2000);
+        assert_eq!(s["recording"]["lost"], 0);
+    }
+}
+
+#[test]
+fn a_run_after_a_sigkilled_run_with_the_same_id_succeeds() {
+    let _rt = realtime_lock();
+    let id = run_id("killed");
+    let first = TempDir::new("killed1");
+    let out = first.path().to_string_lossy().into_owned();
+    let running = spawn(
+        "hil",
+        &[
+            "run",
+            "--quiet",
+            "--duration",
+            "30",
+            "--out",
+            &out,
+            "--run-id",
+            &id,
+        ],
+    );
+    // Wait until the plant is running, then SIGKILL the whole run (supervisor and children).
+    let start = std::time::Instant::now();
+    while !processes_mentioning(&id)
+        .iter()
+        .any(|(_, c)| c.contains("/plant "))
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "plant never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    kill_group(running.pgid);
+    drop(running);
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(
+        processes_mentioning(&id).is_empty(),
+        "killed run still has processes"
+    );
+    // An uncleanly killed run leaves its shared memory behind; the next run removes it.
+    let stale = shared_memory_of(&id);
+
+    let second = TempDir::new("killed2");
+    let s = run(&["--duration", "1"], second.path(), &id);
+    assert_eq!(s["recording"]["samples"], 1000);
+    assert!(
+        !stale.is_empty(),
+        "the SIGKILLed run left nothing to clean up: the test proves nothing"
+    );
+    assert!(
+        shared_memory_of(&id).is_empty(),
+        "shared memory left: {:?}",
+        shared_memory_of(&id)
+    );
+}
