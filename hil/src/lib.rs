@@ -11,6 +11,7 @@
 
 pub mod bench;
 pub mod compare;
+pub mod fault_report;
 pub mod faults;
 pub mod offline;
 pub mod runs;

@@ -26,6 +26,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    ipc_types::cli::owner_only_files();
     ipc_types::link::termination::install();
     let cli = Cli::parse();
     let result = match cli.command {

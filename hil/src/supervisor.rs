@@ -147,18 +147,31 @@ fn describe(status: &ExitStatus) -> String {
 }
 
 /// Refuses a run id that live processes are using (joining would command their robot),
-/// and removes what killed processes of an earlier run with this id left behind.
+/// and removes what killed processes of an earlier run with this id left behind. A
+/// process killed a moment ago may still hold its node while it dies: that is waited
+/// out (up to 3 s), not mistaken for a live run.
 pub fn claim_run_id(run_id: &str) -> Result<()> {
-    let live: Vec<String> = link::list_nodes(run_id)?
-        .into_iter()
-        .filter(|n| n.alive)
-        .map(|n| format!("{} (pid {})", n.name, n.pid))
-        .collect();
-    if !live.is_empty() {
-        bail!(
-            "run id `{run_id}` is in use by live processes: {}; choose another --run-id",
-            live.join(", ")
-        );
+    let start = Instant::now();
+    loop {
+        let alive: Vec<_> = link::list_nodes(run_id)?
+            .into_iter()
+            .filter(|n| n.alive)
+            .collect();
+        let live: Vec<String> = alive
+            .iter()
+            .filter(|n| link::process_running(n.pid))
+            .map(|n| format!("{} (pid {})", n.name, n.pid))
+            .collect();
+        if !live.is_empty() {
+            bail!(
+                "run id `{run_id}` is in use by live processes: {}; choose another --run-id",
+                live.join(", ")
+            );
+        }
+        if alive.is_empty() || start.elapsed() > Duration::from_secs(3) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
     }
     link::remove_dead_nodes(run_id)?;
     Ok(())

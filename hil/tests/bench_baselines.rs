@@ -169,33 +169,60 @@ fn hog_processes_run_until_dropped_and_are_reaped() {
 }
 
 /// The full measurement (not part of the test suite):
-/// `cargo test --release -p hil --test bench_baselines -- --ignored --nocapture`.
-/// Prints one JSON line per baseline.
+/// `cargo test --release -p hil --test bench_baselines -- --ignored --nocapture`, optionally
+/// with `HIL_BENCH_ONLY=floor,iceoryx2-spin,iceoryx2-event,uds,uds-loop-realtime,uds-loop-lockstep`.
+/// Prints one JSON line per baseline, and the load average before each (other load on a
+/// 2-core machine shows in every figure).
 #[test]
 #[ignore]
 fn full_baselines_on_this_machine() {
     let _serial = serial();
+    let only = std::env::var("HIL_BENCH_ONLY").ok();
+    let wanted = |name: &str| {
+        only.as_deref()
+            .is_none_or(|o| o.split(',').any(|w| w == name))
+    };
     let n = bench::ROUND_TRIPS;
     let print = |r: &LatencyResult| {
         println!("{}", r.summary_line());
         println!("{}", serde_json::to_string(r).unwrap());
     };
-    let floor = floor::measure(n).unwrap();
-    assert_ordered(&floor, n as u64);
-    print(&floor);
-    for wait in [RawWait::Spin, RawWait::Event] {
-        let r = iceoryx_raw::measure(n, wait).unwrap();
+    let load = || {
+        let l = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+        println!("load average: {}", l.trim());
+    };
+    if wanted("floor") {
+        load();
+        let r = floor::measure(n).unwrap();
         assert_ordered(&r, n as u64);
         print(&r);
     }
-    let r = uds::measure(n).unwrap();
-    assert_ordered(&r, n as u64);
-    print(&r);
-    for (duration, realtime) in [(10.0, true), (200.0, false)] {
-        let r = uds::control_loop(&scenario(), "smdob", 1000.0, duration, realtime).unwrap();
-        print(&r.latency);
-        let mut summary = serde_json::to_value(&r).unwrap();
-        summary["latency"]["curve"] = serde_json::Value::Null;
-        println!("{summary}");
+    for wait in [RawWait::Spin, RawWait::Event] {
+        if wanted(&format!("iceoryx2-{}", wait.as_str())) {
+            load();
+            let r = iceoryx_raw::measure(n, wait).unwrap();
+            assert_ordered(&r, n as u64);
+            print(&r);
+        }
+    }
+    if wanted("uds") {
+        load();
+        let r = uds::measure(n).unwrap();
+        assert_ordered(&r, n as u64);
+        print(&r);
+    }
+    for (name, duration, realtime) in [
+        ("uds-loop-realtime", 10.0, true),
+        ("uds-loop-lockstep", 200.0, false),
+    ] {
+        if wanted(name) {
+            load();
+            let r = uds::control_loop(&scenario(), "smdob", 1000.0, duration, realtime).unwrap();
+            print(&r.latency);
+            let mut summary = serde_json::to_value(&r).unwrap();
+            summary["latency"]["curve"] = serde_json::Value::Null;
+            summary["latency"]["notes"] = serde_json::Value::Null;
+            println!("{summary}");
+        }
     }
 }

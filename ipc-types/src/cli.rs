@@ -76,9 +76,17 @@ impl LoopArgs {
     }
 }
 
+/// New files of this process are its owner's alone (0600, directories 0700): a run's
+/// recordings and reports are nobody else's business.
+pub fn owner_only_files() {
+    // SAFETY: umask(2) only changes this process's file-creation mask.
+    unsafe { libc::umask(0o077) };
+}
+
 /// Runs a process's main and turns an error into one line on stderr and exit code 1
 /// (never a panic backtrace for a user's mistake).
 pub fn run_main(process: &str, main: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+    owner_only_files();
     crate::link::termination::install();
     match main() {
         Ok(()) => ExitCode::SUCCESS,

@@ -100,6 +100,17 @@ pub fn list_nodes(run_id: &str) -> Result<Vec<NodeInfo>> {
     Ok(nodes)
 }
 
+/// Whether `pid` is a running process: not gone, and not a zombie whose node iceoryx2
+/// may still report alive until its parent reaps it.
+pub fn process_running(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit_once(") ")
+            .is_some_and(|(_, rest)| rest.starts_with('Z') || rest.starts_with('X')),
+        Err(_) => false,
+    }
+}
+
 /// Removes what dead (SIGKILLed) nodes of a run left behind; returns how many were removed.
 pub fn remove_dead_nodes(run_id: &str) -> Result<usize> {
     let config = run_config(run_id)?;
@@ -282,7 +293,7 @@ impl Link {
         let mut state = PeerState::Absent;
         for node in list_nodes(&self.run_id)? {
             if node.name == process.as_str() && node.pid != std::process::id() {
-                if node.alive {
+                if node.alive && process_running(node.pid) {
                     return Ok(PeerState::Alive(node.pid));
                 }
                 state = PeerState::Dead(node.pid);

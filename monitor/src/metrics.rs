@@ -60,6 +60,8 @@ pub struct MetricsAccumulator {
     half_t: f64,
     n_all: u64,
     n_second_half: u64,
+    /// Second-half records that carried the controller's estimate.
+    n_estimated_second_half: u64,
     sum_e1_sq: Joints,
     sum_e1_sq_second_half: Joints,
     max_abs_e1_second_half: Joints,
@@ -79,6 +81,7 @@ impl MetricsAccumulator {
             half_t: duration_s / 2.0,
             n_all: 0,
             n_second_half: 0,
+            n_estimated_second_half: 0,
             sum_e1_sq: z,
             sum_e1_sq_second_half: z,
             max_abs_e1_second_half: z,
@@ -99,6 +102,17 @@ impl MetricsAccumulator {
     // One index walks several parallel per-joint arrays; zipped iterators would hide that.
     #[allow(clippy::needless_range_loop)]
     pub fn push(&mut self, r: &CycleRecord) {
+        self.add(r, true);
+    }
+
+    /// Adds a cycle whose controller telemetry is missing (the controller was stalled or
+    /// dead): it counts for tracking and effort, not for the estimation error.
+    pub fn push_without_estimate(&mut self, r: &CycleRecord) {
+        self.add(r, false);
+    }
+
+    #[allow(clippy::needless_range_loop)]
+    fn add(&mut self, r: &CycleRecord, with_estimate: bool) {
         let n = self.dof;
         self.n_all += 1;
         for j in 0..n {
@@ -113,12 +127,17 @@ impl MetricsAccumulator {
         self.prev_u = Some(r.u);
         if r.t >= self.half_t {
             self.n_second_half += 1;
-            let dtilde = r.dtilde();
             for j in 0..n {
                 self.sum_e1_sq_second_half[j] += r.e1[j] * r.e1[j];
-                self.sum_dtilde_sq_second_half[j] += dtilde[j] * dtilde[j];
                 self.max_abs_e1_second_half[j] =
                     nan_max(self.max_abs_e1_second_half[j], r.e1[j].abs());
+            }
+            if with_estimate {
+                self.n_estimated_second_half += 1;
+                let dtilde = r.dtilde();
+                for j in 0..n {
+                    self.sum_dtilde_sq_second_half[j] += dtilde[j] * dtilde[j];
+                }
             }
         }
     }
@@ -150,7 +169,10 @@ impl MetricsAccumulator {
                 max_abs_e1_second_half: max_abs,
             },
             estimation: Estimation {
-                rms_dtilde_second_half: rms(&self.sum_dtilde_sq_second_half, self.n_second_half),
+                rms_dtilde_second_half: rms(
+                    &self.sum_dtilde_sq_second_half,
+                    self.n_estimated_second_half,
+                ),
             },
             effort: Effort {
                 rms_u: rms(&self.sum_u_sq, self.n_all),
@@ -326,6 +348,27 @@ mod tests {
         let tv = acc.finish().effort.tv_u[0];
         // 25 rises of 3 plus 24 drops of 3 (the sequence ends on a rise).
         assert_eq!(tv, 3.0 * 25.0 + 3.0 * 24.0);
+    }
+
+    #[test]
+    fn records_without_estimate_count_for_tracking_only() {
+        let mut with = MetricsAccumulator::new(1, 2.0);
+        let mut r = CycleRecord::zeroed(0, 1.5, 1);
+        r.e1[0] = 2.0;
+        r.qdd_true[0] = 1.0;
+        with.push(&r);
+        r.qdd_true[0] = 100.0;
+        with.push_without_estimate(&r);
+        let m = with.finish();
+        assert_eq!(m.tracking.rms_e1_second_half[0], 2.0);
+        assert_eq!(
+            m.estimation.rms_dtilde_second_half[0], 1.0,
+            "the estimate-less record must not count"
+        );
+        let mut none = MetricsAccumulator::new(1, 2.0);
+        none.push_without_estimate(&r);
+        assert!(none.finish().estimation.rms_dtilde_second_half[0].is_nan());
+        assert_eq!(none.finish().tracking.rms_e1[0], 2.0);
     }
 
     #[test]

@@ -72,6 +72,27 @@ pub struct Timing {
     pub nonfinite_torques: Option<u64>,
 }
 
+impl Timing {
+    /// The timing group from the plant's (or a rebuilt) cycle accounting.
+    pub fn from_counters(c: &ipc_types::timing::TimingCounters) -> Timing {
+        Timing {
+            latency_us: c.latency_us.map(|l| LatencyUs {
+                p50: l.p50,
+                p99: l.p99,
+                p999: l.p999,
+                p9999: l.p9999,
+                max: l.max,
+            }),
+            deadline_misses: Some(c.deadline_misses),
+            max_consecutive_misses: Some(c.max_consecutive_misses),
+            stale_torques: Some(c.stale_torques),
+            safe_stop: Some(c.safe_stop),
+            saturated_cycles: Some(c.saturated_cycles),
+            nonfinite_torques: Some(c.nonfinite_torques),
+        }
+    }
+}
+
 /// Latency percentiles in microseconds (state published -> matching torque received).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LatencyUs {

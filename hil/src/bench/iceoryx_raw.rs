@@ -21,6 +21,7 @@ use ipc_types::link::{self, Delivery, Ipc, Link, publish, receive};
 use ipc_types::messages::{Process, State, Torque};
 use ipc_types::services::{CONTROLLER_STATE_BUFFER, PLANT_TORQUE_BUFFER, Wake};
 use ipc_types::timing::CycleTiming;
+use std::time::Duration;
 
 /// Run ids of this baseline are `<RUN_ID_PREFIX><pid>-<k>`.
 pub const RUN_ID_PREFIX: &str = "bench-raw-";
@@ -36,14 +37,21 @@ impl Drop for RunCleanup {
     }
 }
 
-/// Blocks on `listener` until a notification arrives (no clock read: the timeout is the
-/// kernel's); `Ok(false)` when none came within [`super::PEER_TIMEOUT`].
+/// Blocks on `listener` until a notification arrives (no clock read: the timeouts are
+/// the kernel's); `Ok(false)` when none came within [`super::PEER_TIMEOUT`]. Waits in 1 s
+/// slices, so a wake-up without a notification only costs another wait.
 fn block_on(listener: &Listener<Ipc>) -> Result<bool> {
+    let mut empty_slices = 0;
     loop {
-        match listener.timed_wait(|_| {}, super::PEER_TIMEOUT) {
-            Ok(0) => return Ok(false),
+        match listener.timed_wait(|_| {}, Duration::from_secs(1)) {
+            Ok(0) => {
+                empty_slices += 1;
+                if empty_slices >= super::PEER_TIMEOUT.as_secs() {
+                    return Ok(false);
+                }
+            }
             Ok(_) => return Ok(true),
-            Err(ListenerWaitError::InterruptSignal) => continue,
+            Err(ListenerWaitError::InterruptSignal) => {}
             Err(e) => return Err(anyhow!("waiting on the event failed: {e:?}")),
         }
     }

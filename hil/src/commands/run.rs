@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use hil::faults::Fault;
 use hil::supervisor::{self, Plan};
-use hil::{offline, runs};
+use hil::{fault_report, offline, runs};
 use ipc_types::cli::Mode;
 use monitor::Summary;
 use scenario::Scenario;
@@ -193,15 +193,49 @@ impl RunCommand {
             echo: !self.quiet,
         };
         let outcome = supervisor::run(&plan)?;
-        std::fs::write(
-            out.join("processes.json"),
-            serde_json::to_string_pretty(&serde_json::json!({
-                "started": outcome.started.iter().map(|(p, pid)| serde_json::json!({"process": p.as_str(), "pid": pid})).collect::<Vec<_>>(),
-                "exits": outcome.exits.iter().map(|(p, pid, how)| serde_json::json!({"process": p.as_str(), "pid": pid, "end": how})).collect::<Vec<_>>(),
-                "faults": outcome.injected,
-            }))? + "\n",
-        )?;
+        write_processes(&out, &outcome)?;
+        if !out.join("summary.json").exists() {
+            // No monitor (or it was killed): the plant's own counters still give the timing.
+            summary_from_plant(&scenario, &self.controller, mode, &out)?;
+        }
+        if !plan.faults.is_empty() {
+            self.report_faults(&scenario, &outcome, &out)?;
+        }
         report(&out, &run_id)
+    }
+
+    fn report_faults(
+        &self,
+        scenario: &Scenario,
+        outcome: &supervisor::Outcome,
+        out: &Path,
+    ) -> Result<()> {
+        let events = fault_report::read_events(out);
+        let t0 = outcome.t0_ns.unwrap_or(0);
+        let rate = scenario.run.rate_hz;
+        let restarted = outcome
+            .injected
+            .iter()
+            .any(|f| f.fault.action == hil::faults::Action::Restart);
+        let tracking = if restarted {
+            let from = 0.75 * scenario.run.duration_s;
+            let reference = offline::run(scenario, &self.controller, true)?;
+            fault_report::recorded_rms_e1_from(out, scenario.dof(), from).map(|after| {
+                (
+                    after,
+                    fault_report::rms_e1_from(&reference.records, scenario.dof(), from),
+                )
+            })
+        } else {
+            None
+        };
+        let group = fault_report::build(
+            &outcome.injected,
+            &events,
+            |ns| (ns.saturating_sub(t0) as f64 * 1e-9 * rate) as u64,
+            tracking,
+        );
+        fault_report::merge_into_summary(out, group)
     }
 
     fn run_offline(&self, scenario: &Scenario, out: &Path) -> Result<()> {
@@ -220,6 +254,41 @@ impl RunCommand {
         );
         report(out, "offline")
     }
+}
+
+fn write_processes(out: &Path, outcome: &supervisor::Outcome) -> Result<()> {
+    let started: Vec<_> = outcome
+        .started
+        .iter()
+        .map(|(p, pid)| serde_json::json!({"process": p.as_str(), "pid": pid}))
+        .collect();
+    let exits: Vec<_> = outcome
+        .exits
+        .iter()
+        .map(|(p, pid, how)| serde_json::json!({"process": p.as_str(), "pid": pid, "end": how}))
+        .collect();
+    let text = serde_json::to_string_pretty(
+        &serde_json::json!({"started": started, "exits": exits, "faults": outcome.injected}),
+    )?;
+    std::fs::write(out.join("processes.json"), text + "\n")?;
+    Ok(())
+}
+
+/// A summary from `plant_timing.json` alone, for runs whose monitor did not finish.
+fn summary_from_plant(scenario: &Scenario, controller: &str, mode: Mode, out: &Path) -> Result<()> {
+    let Ok(text) = std::fs::read_to_string(out.join("plant_timing.json")) else {
+        return Ok(());
+    };
+    let plant: serde_json::Value = serde_json::from_str(&text)?;
+    let counters: ipc_types::timing::TimingCounters =
+        serde_json::from_value(plant["counters"].clone())?;
+    let metrics =
+        monitor::MetricsAccumulator::new(scenario.dof(), scenario.run.duration_s).finish();
+    let mut summary = Summary::new(scenario, controller, mode.as_str(), metrics);
+    summary.cycles = plant["cycles"].as_u64().unwrap_or(0);
+    summary.timing = monitor::Timing::from_counters(&counters);
+    summary.write_json(out.join("summary.json"))?;
+    Ok(())
 }
 
 /// Prints the headline numbers and where the results are.

@@ -102,10 +102,14 @@ fn run(args: Args) -> Result<()> {
     };
     let dof = scenario.dof();
     let mut joiner = Joiner::new(dof, &scenario.controller.reference, lag);
-    let mut metrics = MetricsAccumulator::new(dof, scenario.run.duration_s);
     let mut timing = CycleTiming::new();
-    let mut figure_records: Vec<CycleRecord> = Vec::new();
-    let decimation = (scenario.cycles() / FIGURE_POINTS).max(1);
+    let mut sink = Sink {
+        metrics: MetricsAccumulator::new(dof, scenario.run.duration_s),
+        figure_records: Vec::new(),
+        decimation: (scenario.cycles() / FIGURE_POINTS).max(1),
+        writer,
+        last_abs_e1: vec![0.0; dof],
+    };
     let mut processes = monitor::ProcessMap::new();
     processes.insert("plant", 0);
     processes.insert("controller", 0);
@@ -117,7 +121,6 @@ fn run(args: Args) -> Result<()> {
     let mut plant_lost: Option<String> = None;
     let mut last_progress = Instant::now();
     let tty = std::io::stdout().is_terminal();
-    let mut last_abs_e1 = vec![0.0; dof];
 
     loop {
         let mut got_data = false;
@@ -142,7 +145,7 @@ fn run(args: Args) -> Result<()> {
         }
         while let Some(e) = receive(&events)? {
             let record = event_record(&e);
-            let _ = writer.send(RecordItem::Event(record.clone()));
+            let _ = sink.writer.send(RecordItem::Event(record.clone()));
             if event_log.len() < 100_000 {
                 event_log.push(record);
             }
@@ -159,18 +162,7 @@ fn run(args: Args) -> Result<()> {
                 _ => {}
             }
         }
-        joiner.drain(|record, complete| {
-            if complete {
-                metrics.push(record);
-            }
-            for (j, e) in last_abs_e1.iter_mut().enumerate() {
-                *e = record.e1[j].abs();
-            }
-            if record.cycle % decimation == 0 {
-                figure_records.push(*record);
-            }
-            let _ = writer.send(RecordItem::Cycle(*record));
-        });
+        joiner.drain(|record, complete| sink.take(record, complete));
 
         if got_data {
             last_data = Instant::now();
@@ -225,7 +217,7 @@ fn run(args: Args) -> Result<()> {
             let line = monitor::status_line(
                 t,
                 scenario.run.duration_s,
-                &last_abs_e1,
+                &sink.last_abs_e1,
                 timing.p99_us(),
                 c.deadline_misses,
                 joiner.lost(),
@@ -243,15 +235,13 @@ fn run(args: Args) -> Result<()> {
     if tty {
         println!();
     }
-    joiner.flush(|record, complete| {
-        if complete {
-            metrics.push(record);
-        }
-        if record.cycle % decimation == 0 {
-            figure_records.push(*record);
-        }
-        let _ = writer.send(RecordItem::Cycle(*record));
-    });
+    joiner.flush(|record, complete| sink.take(record, complete));
+    let Sink {
+        metrics,
+        figure_records,
+        writer,
+        ..
+    } = sink;
     if let Some(reason) = &plant_lost {
         eprintln!("monitor: {reason}; writing what was recorded");
         let record = event_record(&link::event(
@@ -280,7 +270,7 @@ fn run(args: Args) -> Result<()> {
     summary.processes = processes;
     let counters = read_plant_timing(&args.out).unwrap_or_else(|| timing.counters());
     if args.run.mode == Mode::Realtime {
-        summary.timing = timing_group(&counters);
+        summary.timing = monitor::Timing::from_counters(&counters);
     }
     if plant_lost.is_some() || joiner.without_telemetry() > 0 {
         summary.faults = Some(serde_json::json!({
@@ -320,6 +310,32 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// Where joined cycles go: metrics, the recording, the figures' sample, the live view.
+struct Sink {
+    metrics: MetricsAccumulator,
+    figure_records: Vec<CycleRecord>,
+    decimation: u64,
+    writer: RecordingWriter,
+    last_abs_e1: Vec<f64>,
+}
+
+impl Sink {
+    fn take(&mut self, record: &CycleRecord, complete: bool) {
+        if complete {
+            self.metrics.push(record);
+        } else {
+            self.metrics.push_without_estimate(record);
+        }
+        for (j, e) in self.last_abs_e1.iter_mut().enumerate() {
+            *e = record.e1[j].abs();
+        }
+        if record.cycle % self.decimation == 0 {
+            self.figure_records.push(*record);
+        }
+        let _ = self.writer.send(RecordItem::Cycle(*record));
+    }
+}
+
 fn event_record(e: &Event) -> EventRecord {
     EventRecord {
         cycle: e.seq,
@@ -342,22 +358,4 @@ fn read_plant_timing(out: &Path) -> Option<TimingCounters> {
     let text = std::fs::read_to_string(out.join("plant_timing.json")).ok()?;
     let value: serde_json::Value = serde_json::from_str(&text).ok()?;
     serde_json::from_value(value.get("counters")?.clone()).ok()
-}
-
-fn timing_group(c: &TimingCounters) -> monitor::Timing {
-    monitor::Timing {
-        latency_us: c.latency_us.map(|l| monitor::LatencyUs {
-            p50: l.p50,
-            p99: l.p99,
-            p999: l.p999,
-            p9999: l.p9999,
-            max: l.max,
-        }),
-        deadline_misses: Some(c.deadline_misses),
-        max_consecutive_misses: Some(c.max_consecutive_misses),
-        stale_torques: Some(c.stale_torques),
-        safe_stop: Some(c.safe_stop),
-        saturated_cycles: Some(c.saturated_cycles),
-        nonfinite_torques: Some(c.nonfinite_torques),
-    }
 }

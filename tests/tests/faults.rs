@@ -1,0 +1,338 @@
+//! Fault injection in real time at 1 kHz: kill and stop processes, check what the plant
+//! did, what was detected, and that nothing is left behind. Assertions are on counts
+//! and orderings, never on tight latencies: the machine is shared and noisy.
+
+use hil_tests::*;
+use serde_json::Value;
+use std::path::Path;
+use std::time::Duration;
+
+const LONG: Duration = Duration::from_secs(120);
+/// `plant.safety.hold_misses` of the paper scenarios.
+const HOLD_MISSES: u64 = 10;
+
+fn run_with_faults(dir: &Path, id: &str, duration: &str, faults: &[&str]) -> Value {
+    let out = dir.to_string_lossy().into_owned();
+    let mut args = vec![
+        "run",
+        "--quiet",
+        "--duration",
+        duration,
+        "--out",
+        &out,
+        "--run-id",
+        id,
+    ];
+    for f in faults {
+        args.extend(["--fault", f]);
+    }
+    let output = hil(&args, LONG);
+    assert_success(&output, &format!("hil {}", args.join(" ")));
+    assert!(
+        processes_mentioning(id).is_empty(),
+        "processes left running"
+    );
+    assert!(
+        shared_memory_of(id).is_empty(),
+        "shared memory left: {:?}",
+        shared_memory_of(id)
+    );
+    read_json(&dir.join("summary.json"))
+}
+
+fn plant_events(dir: &Path, kind: &str) -> Vec<u64> {
+    let plant = read_json(&dir.join("plant_timing.json"));
+    plant["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["kind"] == kind)
+        .map(|e| e["cycle"].as_u64().unwrap())
+        .collect()
+}
+
+fn exits(dir: &Path) -> Vec<(String, String)> {
+    let p = read_json(&dir.join("processes.json"));
+    p["exits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["process"].as_str().unwrap().to_string(),
+                e["end"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn killing_the_controller_engages_the_brake_within_n_plus_1_cycles_of_its_last_torque() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("killctl");
+    let s = run_with_faults(dir.path(), &run_id("killctl"), "4", &["kill:controller@2"]);
+    assert_eq!(s["timing"]["safe_stop"], true);
+    let plant = read_json(&dir.path().join("plant_timing.json"));
+    assert_eq!(plant["cycles"], 4000, "the plant must run to the end");
+    let brake = plant_events(dir.path(), "brake_engaged");
+    assert_eq!(brake.len(), 1, "one brake engagement");
+    // The last cycle whose torque arrived before the brake, from the recording.
+    let recording = read_recording_cycles(dir.path());
+    let last_torque = recording
+        .iter()
+        .filter(|(c, latency, _)| *c < brake[0] && *latency > 0)
+        .map(|(c, _, _)| *c)
+        .max()
+        .unwrap();
+    assert!(
+        brake[0] - last_torque <= HOLD_MISSES + 1,
+        "brake at {} but last torque at {last_torque}",
+        brake[0]
+    );
+    assert!(
+        brake[0] >= 2000 - 5,
+        "the brake engaged before the fault: {}",
+        brake[0]
+    );
+    let f = &s["faults"]["injected"][0];
+    assert_eq!(f["detected"]["by"], "plant");
+    assert_eq!(f["safe_reaction"]["event"], "brake_engaged");
+    assert!(
+        f["safe_reaction"]["after_cycles"].as_i64().unwrap()
+            >= f["detected"]["after_cycles"].as_i64().unwrap()
+    );
+    // Braked joints stay still: zero velocity in every cycle after the brake.
+    assert!(
+        recording
+            .iter()
+            .filter(|(c, _, _)| *c > brake[0])
+            .all(|(_, _, dq0)| *dq0 == 0.0)
+    );
+}
+
+/// (cycle, latency_ns, dq of joint 0) of every recorded cycle.
+fn read_recording_cycles(dir: &Path) -> Vec<(u64, u64, f64)> {
+    let recording = monitor::read_recording_status(dir.join("recording-0.bin")).expect("recording");
+    recording
+        .cycles()
+        .iter()
+        .map(|r| (r.cycle, r.latency_ns, r.dq[0]))
+        .collect()
+}
+
+#[test]
+fn stopping_the_controller_for_200_ms_counts_misses_rejects_stale_torques_and_brakes() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("stopctl");
+    let s = run_with_faults(
+        dir.path(),
+        &run_id("stopctl"),
+        "4",
+        &["stop:controller@1.5:0.2"],
+    );
+    let t = &s["timing"];
+    assert!(
+        t["deadline_misses"].as_u64().unwrap() >= 150,
+        "a 200 ms stall must miss most of its 200 cycles: {t}"
+    );
+    assert!(
+        t["stale_torques"].as_u64().unwrap() >= 1,
+        "answers to old states after SIGCONT must be rejected: {t}"
+    );
+    assert_eq!(
+        t["safe_stop"], true,
+        "200 misses exceed hold_misses: the brake must engage"
+    );
+    assert_eq!(plant_events(dir.path(), "brake_engaged").len(), 1);
+    // The stopped controller did not announce itself again, so the brake stays latched.
+    assert!(plant_events(dir.path(), "rearmed").is_empty());
+    assert!(
+        exits(dir.path())
+            .iter()
+            .all(|(_, end)| end == "exit status 0"),
+        "{:?}",
+        exits(dir.path())
+    );
+}
+
+#[test]
+fn a_restarted_controller_rearms_the_plant_and_tracking_reconverges() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("restart");
+    let s = run_with_faults(
+        dir.path(),
+        &run_id("restart"),
+        "12",
+        &["kill:controller@2", "restart:controller@2.5"],
+    );
+    let f = &s["faults"];
+    assert_eq!(f["brake_engagements"], 1);
+    assert_eq!(f["rearms"].as_array().unwrap().len(), 1, "{f}");
+    let rearm = f["rearms"][0]["cycle"].as_u64().unwrap();
+    let brake = plant_events(dir.path(), "brake_engaged")[0];
+    assert!(
+        brake < rearm,
+        "re-arm {rearm} must follow the brake {brake}"
+    );
+    assert_eq!(f["injected"][1]["safe_reaction"]["event"], "rearmed");
+    assert_eq!(f["reconverged"], true, "{}", f["tracking_after_recovery"]);
+}
+
+#[test]
+fn killing_the_monitor_costs_the_loop_nothing_and_a_restarted_monitor_records_a_new_segment() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("killmon");
+    let s = run_with_faults(
+        dir.path(),
+        &run_id("killmon"),
+        "4",
+        &["kill:monitor@1.5", "restart:monitor@2"],
+    );
+    let plant = read_json(&dir.path().join("plant_timing.json"));
+    assert_eq!(plant["cycles"], 4000);
+    let c = &plant["counters"];
+    assert_eq!(c["safe_stop"], false, "the brake engaged: {c}");
+    assert!(
+        c["max_consecutive_misses"].as_u64().unwrap() < HOLD_MISSES,
+        "{c}"
+    );
+    assert!(
+        dir.path().join("recording-0.bin").exists() && dir.path().join("recording-1.bin").exists()
+    );
+    // The restarted monitor recorded the rest of the run.
+    let samples = s["recording"]["samples"].as_u64().unwrap();
+    assert!(
+        (1000..=2600).contains(&samples),
+        "segment 1 should hold ~2 s of cycles, has {samples}"
+    );
+}
+
+#[test]
+fn killing_the_plant_is_detected_and_controller_and_monitor_exit_cleanly() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("killplant");
+    let s = run_with_faults(dir.path(), &run_id("killplant"), "4", &["kill:plant@1.5"]);
+    let f = &s["faults"];
+    assert!(
+        f["plant_lost"]
+            .as_str()
+            .is_some_and(|r| r.contains("plant")),
+        "{f}"
+    );
+    let detected = &f["injected"][0]["detected"];
+    assert!(
+        ["controller", "monitor"].contains(&detected["by"].as_str().unwrap()),
+        "{f}"
+    );
+    assert_eq!(f["all_detected"], true);
+    for (process, end) in exits(dir.path()) {
+        if process != "plant" {
+            assert_eq!(end, "exit status 0", "{process} did not exit cleanly");
+        }
+    }
+}
+
+#[test]
+fn twenty_sigkills_of_the_whole_run_then_a_clean_run_succeeds() {
+    let _rt = realtime_lock();
+    let id = run_id("kill20");
+    let dir = TempDir::new("kill20");
+    let out = dir.path().to_string_lossy().into_owned();
+    for round in 0..20 {
+        let running = spawn(
+            "hil",
+            &[
+                "run",
+                "--quiet",
+                "--duration",
+                "30",
+                "--out",
+                &out,
+                "--run-id",
+                &id,
+            ],
+        );
+        let start = std::time::Instant::now();
+        while !processes_mentioning(&id)
+            .iter()
+            .any(|(_, c)| c.contains("/plant "))
+        {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "round {round}: plant never started"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        std::thread::sleep(Duration::from_millis(50 + 10 * round));
+        kill_group(running.pgid);
+        drop(running);
+    }
+    let clean = TempDir::new("kill20clean");
+    let s = run_with_faults(clean.path(), &id, "1", &[]);
+    assert_eq!(s["recording"]["samples"], 1000);
+    assert_eq!(s["recording"]["lost"], 0);
+}
+
+#[test]
+fn shared_memory_and_run_files_are_owner_only() {
+    use std::os::unix::fs::PermissionsExt;
+    let _rt = realtime_lock();
+    let id = run_id("perm");
+    let dir = TempDir::new("perm");
+    let out = dir.path().to_string_lossy().into_owned();
+    let running = spawn(
+        "hil",
+        &[
+            "run",
+            "--quiet",
+            "--duration",
+            "3",
+            "--out",
+            &out,
+            "--run-id",
+            &id,
+        ],
+    );
+    let start = std::time::Instant::now();
+    while shared_memory_of(&id)
+        .iter()
+        .filter(|p| p.starts_with("/dev/shm"))
+        .count()
+        < 5
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "run never created its segments"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let mut checked = 0;
+    for path in shared_memory_of(&id) {
+        let Ok(meta) = std::fs::metadata(&path) else {
+            continue;
+        };
+        let mode = meta.permissions().mode() & 0o777;
+        // iceoryx2's per-prefix management counter is world-accessible by its design
+        // (DESIGN.md section 5); it holds a 16-byte counter, no run data.
+        if path.to_string_lossy().ends_with(".global_mgmt") {
+            continue;
+        }
+        assert_eq!(
+            mode & 0o077,
+            0,
+            "{} is {mode:o}: group/other may access it",
+            path.display()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 5, "too few segments checked: {checked}");
+    let output = running.wait_output(LONG);
+    assert_success(&output, "the run");
+    for entry in std::fs::read_dir(dir.path()).unwrap().flatten() {
+        let mode = entry.metadata().unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode & 0o077, 0, "{} is {mode:o}", entry.path().display());
+    }
+    let dir_mode = std::fs::metadata(dir.path()).unwrap().permissions().mode() & 0o777;
+    assert_eq!(dir_mode, 0o700);
+}
