@@ -130,6 +130,30 @@ pub fn remove_dead_nodes(run_id: &str) -> Result<usize> {
     Ok(count)
 }
 
+/// Every file of a run in `/dev/shm` and `/tmp/iceoryx2` (empty once a run has ended
+/// cleanly or its leftovers were removed).
+pub fn run_files(run_id: &str) -> Vec<std::path::PathBuf> {
+    fn collect(dir: &std::path::Path, prefix: &str, found: &mut Vec<std::path::PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                collect(&path, prefix, found);
+            } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+                found.push(path);
+            }
+        }
+    }
+    let prefix = services::run_prefix(run_id);
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        collect(std::path::Path::new(dir), &prefix, &mut found);
+    }
+    found
+}
+
 /// Once no node of a run is left, removes the run's remaining files in `/dev/shm` (the
 /// per-prefix management counter iceoryx2 keeps after every port is gone). Returns the
 /// paths removed; does nothing while any node of the run exists.

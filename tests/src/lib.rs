@@ -233,24 +233,5 @@ pub fn processes_mentioning(needle: &str) -> Vec<(u32, String)> {
 
 /// Files in `/dev/shm` and `/tmp/iceoryx2` that belong to run `run_id`.
 pub fn shared_memory_of(run_id: &str) -> Vec<PathBuf> {
-    let prefix = ipc_types::services::run_prefix(run_id);
-    let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        collect(Path::new(dir), &prefix, &mut found);
-    }
-    found
-}
-
-fn collect(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        if path.is_dir() {
-            collect(&path, prefix, found);
-        } else if entry.file_name().to_string_lossy().starts_with(prefix) {
-            found.push(path);
-        }
-    }
+    ipc_types::link::run_files(run_id)
 }

@@ -170,6 +170,7 @@ pub fn measure(n: usize) -> Result<LatencyResult> {
         if i > warmup as u64 {
             timing.on_time(end - start);
         }
+        super::check_interrupted()?;
     }
     peer.finish()?;
     let notes = format!(

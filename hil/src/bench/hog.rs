@@ -49,11 +49,25 @@ impl Hog {
     }
 }
 
+/// Undoes an inherited pin (a hog started while its parent was pinned for a measurement
+/// would otherwise load only that parent's core).
+fn allow_every_cpu() {
+    // SAFETY: cpu_set_t is plain data; CPU_SET stays below CPU_SETSIZE.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for cpu in 0..ipc_types::realtime::online_cpus().min(libc::CPU_SETSIZE as usize) {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+}
+
 /// The hog process: never returns (killed by its parent, or by `PR_SET_PDEATHSIG`).
 pub(crate) fn peer() -> Result<()> {
     // Not pinned, default priority and timer slack: the scheduler places hogs as it
     // would any other load.
     die_with_parent();
+    allow_every_cpu();
     let words = BUFFER_BYTES / 8;
     let mut buffer = vec![1u64; words];
     signal_ready(&PeerReport {

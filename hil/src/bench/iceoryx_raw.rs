@@ -130,6 +130,7 @@ pub fn measure(n: usize, wait: RawWait) -> Result<LatencyResult> {
         if i > warmup as u64 {
             timing.on_time(end - start);
         }
+        super::check_interrupted()?;
     }
     peer.finish()?;
     let how = match wait {

@@ -157,6 +157,15 @@ pub(crate) fn bench_torque(state: &State) -> Torque {
     }
 }
 
+/// SIGINT/SIGTERM (the `hil` command's handler sets the flag) ends a measurement as an
+/// error, so its peers are killed and its files removed by their drop guards.
+pub(crate) fn check_interrupted() -> Result<()> {
+    if ipc_types::link::termination::requested() {
+        bail!("interrupted");
+    }
+    Ok(())
+}
+
 /// A name unique within this process: `<prefix><pid>-<counter>`, so two measurements,
 /// two test binaries or a leftover of a killed run never share a file or a service.
 pub(crate) fn unique_name(prefix: &str) -> String {

@@ -87,14 +87,12 @@ fn read_frame<T: Plain>(stream: &mut UnixStream) -> std::io::Result<T> {
 
 /// Waits until `fd` is readable or `deadline_ns` passes (`ppoll`: nanosecond timeout, not
 /// `poll`'s milliseconds, which would be the whole period at 1 kHz). True when readable
-/// (or hung up: the read then reports it).
+/// (or hung up: the read then reports it). Past the deadline it still looks once without
+/// waiting, as the framework's `Waiter` polls before it checks the deadline: a torque
+/// already in the socket when a stalled plant resumes is accepted by both.
 fn readable_before(fd: RawFd, deadline_ns: u64) -> Result<bool> {
     loop {
-        let now = now_ns();
-        if now >= deadline_ns {
-            return Ok(false);
-        }
-        let left = deadline_ns - now;
+        let left = deadline_ns.saturating_sub(now_ns());
         let timeout = libc::timespec {
             tv_sec: (left / 1_000_000_000) as libc::time_t,
             tv_nsec: (left % 1_000_000_000) as libc::c_long,
@@ -199,6 +197,7 @@ pub fn measure(n: usize) -> Result<LatencyResult> {
         if i > warmup as u64 {
             timing.on_time(end - start);
         }
+        super::check_interrupted()?;
     }
     drop(stream);
     peer.finish()?;
@@ -410,6 +409,7 @@ fn plant_realtime(
     let t0 = now_ns() + START_DELAY_NS;
     let cpu0 = process_cpu_ns();
     for k in 0..scenario.cycles() {
+        super::check_interrupted()?;
         let tick = t0 + k * period_ns;
         if now_ns() > tick + period_ns {
             overruns += 1;
@@ -513,6 +513,7 @@ fn plant_lockstep(
     stream.set_read_timeout(Some(LOCKSTEP_TIMEOUT))?;
     let (cpu0, wall0) = (process_cpu_ns(), now_ns());
     for k in 0..scenario.cycles() {
+        super::check_interrupted()?;
         let t = scenario.time_of_cycle(k);
         let sent = now_ns();
         write_frame(stream, &state_of(&plant, k, t, sent))?;

@@ -106,6 +106,12 @@ pub fn bin_dir() -> Result<PathBuf> {
 
 impl RunCommand {
     pub fn execute(self) -> Result<()> {
+        let (out, run_id) = self.run()?;
+        report(&out, &run_id)
+    }
+
+    /// Runs the experiment; returns its output directory and run id.
+    pub fn run(&self) -> Result<(PathBuf, String)> {
         let scenario = load_scenario(&self.scenario, self.rate, self.duration)?;
         controller::Controller::from_scenario(&scenario, &self.controller)?;
         for warning in controller::warnings(&scenario, &self.controller) {
@@ -141,7 +147,10 @@ impl RunCommand {
         runs::set_owner_only(&scenario_file)?;
 
         let mode = match self.mode {
-            RunMode::Offline => return self.run_offline(&scenario, &out),
+            RunMode::Offline => {
+                self.run_offline(&scenario, &out)?;
+                return Ok((out, "offline".to_string()));
+            }
             RunMode::Lockstep => Mode::Lockstep,
             RunMode::Realtime => Mode::Realtime,
         };
@@ -201,7 +210,7 @@ impl RunCommand {
         if !plan.faults.is_empty() {
             self.report_faults(&scenario, &outcome, &out)?;
         }
-        report(&out, &run_id)
+        Ok((out, run_id))
     }
 
     fn report_faults(
@@ -252,7 +261,7 @@ impl RunCommand {
             run.loop_seconds,
             run.records.len() as f64 / run.loop_seconds
         );
-        report(out, "offline")
+        Ok(())
     }
 }
 

@@ -43,12 +43,12 @@ struct Args {
     inject_delay: Option<DelaySpec>,
     #[arg(long, value_enum, default_value = "exit")]
     on_plant_loss: OnPlantLoss,
-    /// Seconds of plant silence after which a stalled plant is reported (and, with
-    /// `--on-plant-loss exit`, the controller exits).
-    #[arg(long, default_value_t = 1.0)]
+    /// Seconds without a state after which a stalled (e.g. SIGSTOPped) plant is reported.
+    #[arg(long, default_value_t = 0.05)]
     plant_silence: f64,
-    /// Seconds after which a silent or dead plant ends the wait in any case.
-    #[arg(long, default_value_t = 30.0)]
+    /// Seconds without a state after which the controller stops waiting: it exits
+    /// (`--on-plant-loss exit`) or fails (`wait`).
+    #[arg(long, default_value_t = 10.0)]
     plant_timeout: f64,
     /// Hybrid wait: wake this long before the next state is due and spin (us).
     #[arg(long, default_value_t = 60)]
@@ -112,7 +112,8 @@ fn run(args: Args) -> Result<()> {
     let mut last_seq: Option<u64> = None;
     let mut expected_ns: Option<u64> = None;
     let mut last_heard = std::time::Instant::now();
-    let mut silence_reported = false;
+    let mut stall_reported = false;
+    let mut loss_reported = false;
     let (cpu0, wall0) = (process_cpu_ns(), now_ns());
     // The end of the run and the plant's liveness are checked whenever no state came
     // for this long (the plant waits for our goodbye, so this bounds its exit time).
@@ -123,7 +124,7 @@ fn run(args: Args) -> Result<()> {
         match waiter.wait(expected_ns, Some(deadline), || receive(&states))? {
             Waited::Ready(state) => {
                 last_heard = std::time::Instant::now();
-                silence_reported = false;
+                stall_reported = false;
                 if last_seq.is_none() && state.seq > 0 {
                     // Joining a running plant (a restart): start the observer from the
                     // measurement so the torque does not jump (bumpless transfer).
@@ -172,30 +173,24 @@ fn run(args: Args) -> Result<()> {
             }
             Waited::Interrupted => break "interrupted".to_string(),
             Waited::TimedOut => {
-                if let Some(reason) = plant_gone(&link, &control_in)? {
-                    let t = last_seq.map_or(0.0, |k| scenario.time_of_cycle(k));
-                    if reason != "run ended" {
-                        publish(
-                            &events,
-                            link::event(
-                                Process::Controller,
-                                EventKind::PlantLost,
-                                last_seq.unwrap_or(0),
-                                t,
-                                0,
-                            ),
-                        )?;
-                        eprintln!(
-                            "controller: {reason} after cycle {}",
-                            last_seq.map_or("none".into(), |k| k.to_string())
-                        );
-                        if args.on_plant_loss == OnPlantLoss::Wait
-                            && last_heard.elapsed().as_secs_f64() < args.plant_timeout
-                        {
-                            continue;
+                let k = last_seq.unwrap_or(0);
+                let t = scenario.time_of_cycle(k);
+                match plant_gone(&link, &control_in)? {
+                    Some(PlantGone::RunEnded) => break "run ended".to_string(),
+                    Some(PlantGone::Died(pid)) => {
+                        if !loss_reported {
+                            loss_reported = true;
+                            publish(
+                                &events,
+                                link::event(Process::Controller, EventKind::PlantLost, k, t, 0),
+                            )?;
+                            eprintln!("controller: plant lost: process {pid} died after cycle {k}");
+                        }
+                        if args.on_plant_loss == OnPlantLoss::Exit {
+                            break format!("plant lost (pid {pid})");
                         }
                     }
-                    break reason;
+                    None => {}
                 }
                 let silent = last_heard.elapsed().as_secs_f64();
                 if last_seq.is_none() && silent > args.run.startup_timeout {
@@ -205,28 +200,22 @@ fn run(args: Args) -> Result<()> {
                         args.run.run_id
                     );
                 }
-                if last_seq.is_some() && silent > args.plant_silence && !silence_reported {
-                    silence_reported = true;
-                    let t = last_seq.map_or(0.0, |k| scenario.time_of_cycle(k));
+                if last_seq.is_some() && silent > args.plant_silence && !stall_reported {
+                    // A stopped plant is still "alive" to iceoryx2: only the silence shows it.
+                    stall_reported = true;
                     publish(
                         &events,
-                        link::event(
-                            Process::Controller,
-                            EventKind::PlantLost,
-                            last_seq.unwrap_or(0),
-                            t,
-                            1,
-                        ),
+                        link::event(Process::Controller, EventKind::PlantLost, k, t, 1),
                     )?;
                     eprintln!(
-                        "controller: plant silent for {silent:.1} s (stalled?) after cycle {}",
-                        last_seq.unwrap_or(0)
+                        "controller: plant silent for {:.0} ms after cycle {k} (stalled?)",
+                        silent * 1e3
                     );
-                    if args.on_plant_loss == OnPlantLoss::Exit {
-                        break "plant stalled".to_string();
-                    }
                 }
-                if silent > args.plant_timeout {
+                if last_seq.is_some() && silent > args.plant_timeout {
+                    if args.on_plant_loss == OnPlantLoss::Exit {
+                        break format!("plant silent for {silent:.1} s");
+                    }
                     bail!(
                         "no state from the plant for {silent:.1} s (run id `{}`): giving up",
                         args.run.run_id
@@ -265,16 +254,20 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Whether the plant ended the run, died or is absent: `None` while it is alive.
-fn plant_gone(link: &Link, control_in: &link::Sub<Announce>) -> Result<Option<String>> {
+enum PlantGone {
+    RunEnded,
+    Died(u32),
+}
+
+/// Whether the plant ended the run or died: `None` while it is alive (or not yet there).
+fn plant_gone(link: &Link, control_in: &link::Sub<Announce>) -> Result<Option<PlantGone>> {
     while let Some(a) = receive(control_in)? {
         if a.process == Process::Plant as u32 && a.kind == AnnounceKind::RunEnd as u32 {
-            return Ok(Some("run ended".to_string()));
+            return Ok(Some(PlantGone::RunEnded));
         }
     }
     Ok(match link.peer(Process::Plant)? {
-        PeerState::Alive(_) => None,
-        PeerState::Dead(pid) => Some(format!("plant lost: process {pid} died")),
-        PeerState::Absent => None,
+        PeerState::Dead(pid) => Some(PlantGone::Died(pid)),
+        PeerState::Alive(_) | PeerState::Absent => None,
     })
 }

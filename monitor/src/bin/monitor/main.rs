@@ -32,9 +32,12 @@ struct Args {
     /// Output directory: recording segments, summary.json, figures.
     #[arg(long)]
     out: PathBuf,
-    /// Seconds without plant data after which the plant is declared lost.
-    #[arg(long, default_value_t = 2.0)]
+    /// Seconds without plant data after which a stalled plant is reported.
+    #[arg(long, default_value_t = 0.05)]
     plant_silence: f64,
+    /// Seconds without plant data after which the recording is closed.
+    #[arg(long, default_value_t = 10.0)]
+    plant_timeout: f64,
     /// Skip the PNG figures.
     #[arg(long)]
     no_figures: bool,
@@ -118,6 +121,8 @@ fn run(args: Args) -> Result<()> {
     let mut run_end: Option<u64> = None;
     let mut torques_seen: u64 = 0;
     let mut last_data = Instant::now();
+    let mut last_peer_check = Instant::now();
+    let mut stall_reported = false;
     let mut plant_lost: Option<String> = None;
     let mut last_progress = Instant::now();
     let tty = std::io::stdout().is_terminal();
@@ -166,38 +171,52 @@ fn run(args: Args) -> Result<()> {
 
         if got_data {
             last_data = Instant::now();
+            stall_reported = false;
         }
         if let Some(cycles) = run_end
             && joiner.next_cycle().is_none_or(|n| n >= cycles)
         {
             break;
         }
-        if run_end.is_none() && last_data.elapsed().as_secs_f64() > args.plant_silence.min(0.2) {
-            match link.peer(Process::Plant)? {
-                PeerState::Dead(pid) => {
-                    plant_lost = Some(format!("plant lost: process {pid} died"))
-                }
-                _ if joiner.next_cycle().is_some()
-                    && last_data.elapsed().as_secs_f64() > args.plant_silence =>
-                {
-                    plant_lost = Some(format!(
-                        "plant silent for {:.1} s",
-                        last_data.elapsed().as_secs_f64()
-                    ))
-                }
-                _ if joiner.next_cycle().is_none()
-                    && last_data.elapsed().as_secs_f64() > args.run.startup_timeout + 20.0 =>
-                {
-                    bail!(
-                        "no data from a plant within {:.0} s (run id `{}`)",
-                        args.run.startup_timeout + 20.0,
-                        args.run.run_id
-                    )
-                }
-                _ => {}
-            }
-            if plant_lost.is_some() {
+        let silent = last_data.elapsed().as_secs_f64();
+        let started = joiner.next_cycle().is_some();
+        if run_end.is_none()
+            && silent > args.plant_silence
+            && last_peer_check.elapsed() > Duration::from_millis(20)
+        {
+            last_peer_check = Instant::now();
+            if let PeerState::Dead(pid) = link.peer(Process::Plant)? {
+                plant_lost = Some(format!("plant lost: process {pid} died"));
                 break;
+            }
+            if started && !stall_reported {
+                // A stopped plant is still "alive" to iceoryx2: only the silence shows it.
+                stall_reported = true;
+                let k = joiner.next_cycle().unwrap_or(0);
+                let record = event_record(&link::event(
+                    Process::Monitor,
+                    EventKind::PlantLost,
+                    k,
+                    scenario.time_of_cycle(k),
+                    1,
+                ));
+                let _ = sink.writer.send(RecordItem::Event(record.clone()));
+                event_log.push(record);
+                eprintln!(
+                    "monitor: plant silent for {:.0} ms (stalled?)",
+                    silent * 1e3
+                );
+            }
+            if started && silent > args.plant_timeout {
+                plant_lost = Some(format!("plant silent for {silent:.1} s"));
+                break;
+            }
+            if !started && silent > args.run.startup_timeout + 5.0 {
+                bail!(
+                    "no data from a plant within {:.1} s (run id `{}`): is the plant running?",
+                    args.run.startup_timeout + 5.0,
+                    args.run.run_id
+                );
             }
         }
         if run_end.is_some() && last_data.elapsed() > Duration::from_secs(2) {
