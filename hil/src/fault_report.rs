@@ -92,14 +92,14 @@ fn first_after(
         })
 }
 
-/// What detects a fault of this kind, and what the safe reaction is.
+/// Event kinds that count, and the processes allowed to raise them.
+type Detector = (&'static [&'static str], &'static [&'static str]);
+
+/// What detects a fault of this kind, and which plant events are the safe reaction.
 fn expectations(
     action: Action,
     process: Process,
-) -> (
-    Option<(&'static [&'static str], &'static [&'static str])>,
-    Option<&'static [&'static str]>,
-) {
+) -> (Option<Detector>, Option<&'static [&'static str]>) {
     match (action, process) {
         (Action::Kill | Action::Stop { .. }, Process::Controller) => (
             Some((&["deadline_missed"], &["plant"])),
@@ -108,10 +108,8 @@ fn expectations(
         (Action::Kill | Action::Stop { .. }, Process::Plant) => {
             (Some((&["plant_lost"], &["controller", "monitor"])), None)
         }
-        (Action::Restart, Process::Controller) => (
-            Some((&["controller_changed", "rearmed"], &["plant"])),
-            Some(&["rearmed"]),
-        ),
+        // A restart is a recovery, not a fault: nothing to detect, the re-arm answers it.
+        (Action::Restart, Process::Controller) => (None, Some(&["rearmed"])),
         // The monitor is not in the loop: nothing has to notice it, nothing has to react.
         _ => (None, None),
     }

@@ -20,6 +20,8 @@ enum Command {
     Run(commands::run::RunCommand),
     /// Compare the controllers on the paper scenarios and sweep the SMDOB's control rate.
     Compare(commands::compare::CompareCommand),
+    /// Measure latency and throughput on pinned cores against the raw baselines.
+    Bench(commands::bench::BenchCommand),
     /// Repeat short real-time runs with random kill/stop faults and report detection and leftovers.
     Soak(commands::soak::SoakCommand),
     /// The second process of a benchmark baseline (started by `hil::bench`, not by hand).
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(c) => c.execute(),
         Command::Compare(c) => c.execute(),
+        Command::Bench(c) => c.execute(),
         Command::Soak(c) => c.execute(),
         Command::BenchPeer(c) => c.execute(),
     };

@@ -1,3 +1,4 @@
+pub mod bench;
 pub mod compare;
 pub mod run;
 pub mod soak;

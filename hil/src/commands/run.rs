@@ -62,6 +62,12 @@ pub struct RunCommand {
     /// mlockall in plant and controller.
     #[arg(long)]
     pub mlockall: bool,
+    /// Real time: do not pin plant and controller (default: plant on CPU 0, controller on CPU 1).
+    #[arg(long)]
+    pub no_pin: bool,
+    /// Real time: run plant and controller with normal scheduling (default: SCHED_FIFO).
+    #[arg(long)]
+    pub no_fifo: bool,
     /// Do not hold the PM QoS wake-up latency request (`/dev/cpu_dma_latency` = 0) that
     /// plant and controller hold by default in realtime mode.
     #[arg(long)]
@@ -79,6 +85,10 @@ pub struct RunCommand {
     #[arg(long, default_value_t = 15.0)]
     pub startup_timeout: f64,
 }
+
+/// SCHED_FIFO priority of the plant in real time (the controller runs one below): above
+/// the kernel's threaded interrupt handlers' default 50, below its watchdogs at 99.
+pub const DEFAULT_FIFO_PRIORITY: i32 = 80;
 
 /// Loads a scenario and applies `--rate`/`--duration`, validating the result.
 pub fn load_scenario(path: &Path, rate: Option<f64>, duration: Option<f64>) -> Result<Scenario> {
@@ -164,13 +174,30 @@ impl RunCommand {
         if !self.no_monitor {
             plant_args.push("--expect-monitor".into());
         }
-        if let Some(cpu) = self.plant_cpu {
+        // Real time defaults: plant on CPU 0, controller on CPU 1, both SCHED_FIFO, so the
+        // monitor and anything else on the machine cannot preempt the loop.
+        let realtime = mode == Mode::Realtime;
+        let two_cpus = ipc_types::realtime::online_cpus() >= 2;
+        let (plant_cpu, controller_cpu) = match (
+            realtime && two_cpus && !self.no_pin,
+            self.plant_cpu,
+            self.controller_cpu,
+        ) {
+            (true, p, c) => (p.or(Some(0)), c.or(Some(1))),
+            (false, p, c) => (p, c),
+        };
+        let fifo = if realtime && !self.no_fifo {
+            self.fifo.or(Some(DEFAULT_FIFO_PRIORITY))
+        } else {
+            self.fifo
+        };
+        if let Some(cpu) = plant_cpu {
             plant_args.extend(["--cpu".into(), cpu.to_string()]);
         }
-        if let Some(cpu) = self.controller_cpu {
+        if let Some(cpu) = controller_cpu {
             controller_args.extend(["--cpu".into(), cpu.to_string()]);
         }
-        if let Some(priority) = self.fifo {
+        if let Some(priority) = fifo {
             plant_args.extend(["--fifo".into(), priority.to_string()]);
             controller_args.extend(["--fifo".into(), (priority - 1).max(1).to_string()]);
         }

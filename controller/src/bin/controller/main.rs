@@ -51,10 +51,10 @@ struct Args {
     #[arg(long, default_value_t = 10.0)]
     plant_timeout: f64,
     /// Hybrid wait: wake this long before the next state is due and spin (us).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 100)]
     wake_early_us: u64,
     /// Hybrid wait: spin this long past the due time before sleeping on the event (us).
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 150)]
     state_spin_us: u64,
     /// Directory for `controller_stats.json` (cycles answered, CPU share).
     #[arg(long)]

@@ -348,7 +348,7 @@ impl Sink {
         for (j, e) in self.last_abs_e1.iter_mut().enumerate() {
             *e = record.e1[j].abs();
         }
-        if record.cycle % self.decimation == 0 {
+        if record.cycle.is_multiple_of(self.decimation) {
             self.figure_records.push(*record);
         }
         let _ = self.writer.send(RecordItem::Cycle(*record));
