@@ -3,10 +3,11 @@
 //! sleeping on an event costs a kernel wake-up (~15-25 us) per hop. `Hybrid` spins
 //! briefly where the sample is expected and sleeps otherwise.
 
-use crate::clock::{now_ns, sleep_until_ns};
+use crate::clock::now_ns;
 use crate::link::{Ipc, termination};
 use anyhow::{Result, anyhow};
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::prelude::FileDescriptorBased;
 use std::time::Duration;
 
 /// Selectable wait strategy (CLI `--wait`).
@@ -101,9 +102,22 @@ impl Waiter {
             WaitStrategy::Hybrid => {
                 let start = match expected_ns {
                     Some(expected) => {
-                        let wake = expected.saturating_sub(self.wake_early_ns);
-                        if now_ns() < wake {
-                            sleep_until_ns(wake.min(deadline_ns.unwrap_or(u64::MAX)));
+                        // Sleep on the event, not the clock, until just before the sample is
+                        // due: one that comes early (a plant catching up after a pause)
+                        // wakes us instead of waiting out the sleep.
+                        let wake = expected.saturating_sub(self.wake_early_ns).min(deadline_ns.unwrap_or(u64::MAX));
+                        loop {
+                            let now = now_ns();
+                            if now >= wake {
+                                break;
+                            }
+                            self.sleep_on_event(wake - now)?;
+                            if let Some(r) = poll()? {
+                                return Ok(Waited::Ready(r));
+                            }
+                            if termination::requested() {
+                                return Ok(Waited::Interrupted);
+                            }
                         }
                         expected.max(now_ns())
                     }
@@ -139,14 +153,33 @@ impl Waiter {
             let timeout = deadline_ns
                 .map_or(cap, |d| d.saturating_sub(now).min(cap))
                 .max(1_000);
-            match self
-                .listener
-                .timed_wait(|_| {}, Duration::from_nanos(timeout))
-            {
+            self.sleep_on_event(timeout)?;
+        }
+    }
+
+    /// Sleeps until a notification arrives or `timeout_ns` passes (a signal, e.g. the
+    /// SIGCONT after a stop, just ends the sleep early). `ppoll` on the listener's file
+    /// descriptor, not the listener's own timed wait: that one sets a socket receive
+    /// timeout, which the kernel rounds to its tick (1-4 ms), while `ppoll`'s timeout
+    /// is a high-resolution timer.
+    fn sleep_on_event(&self, timeout_ns: u64) -> Result<()> {
+        // SAFETY: the descriptor stays open for the listener's lifetime, which outlives this call.
+        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let mut pollfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        let timeout = libc::timespec {
+            tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t,
+            tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let ready = unsafe { libc::ppoll(&mut pollfd, 1, &timeout, std::ptr::null()) };
+        if ready > 0 {
+            // Consume the notification, or the next sleep would return at once.
+            match self.listener.try_wait(|_| {}) {
                 Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-                Err(e) => return Err(anyhow!("waiting on event failed: {e:?}")),
+                Err(e) => return Err(anyhow!("reading the event failed: {e:?}")),
             }
         }
+        Ok(())
     }
 
     /// Drops notifications that piled up (e.g. during a stall) so the next wait sleeps.

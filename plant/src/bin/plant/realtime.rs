@@ -16,6 +16,11 @@ use plant::safety::{Arrival, Decision, FaultPolicy, HoldThenBrake, check_torque}
 use plant::{Joints, MAX_DOF, Plant};
 use scenario::Scenario;
 
+// The deadline of cycle k is `deadline_fraction` of a period after its tick. When the
+// plant itself reaches the tick late (the VM paused it, a stop fault), the controller
+// still gets its full budget from the moment the state was sent: the cycle counts as a
+// plant overrun, and a miss only if the controller then fails to answer in time.
+
 /// Start cycle 0 this long after the handshake, so every peer is settled in its wait.
 const START_DELAY_NS: u64 = 5_000_000;
 
@@ -82,7 +87,7 @@ pub fn run(
         let mut stale = 0u64;
         let waited = ports
             .torque_waiter
-            .wait(None, Some(tick + deadline_ns), || {
+            .wait(None, Some(tick.max(sent) + deadline_ns), || {
                 while let Some(torque) = receive(&ports.torque)? {
                     if torque.answers == k {
                         return Ok(Some(torque));
