@@ -6,7 +6,7 @@
 use crate::faults::{Action, Fault};
 use anyhow::{Context, Result, anyhow, bail};
 use ipc_types::clock::now_ns;
-use ipc_types::link::{self, Delivery, Link, Pub, Sub, publish, receive, termination};
+use ipc_types::link::{self, Link, Pub, Sub, publish, receive, termination};
 use ipc_types::messages::{Announce, AnnounceKind, Event, EventKind, Process};
 use ipc_types::services::CONTROL_HISTORY;
 use serde::Serialize;
@@ -379,10 +379,7 @@ impl Session<'_> {
 /// Runs one experiment to its end.
 pub fn run(plan: &Plan) -> Result<Outcome> {
     claim_run_id(&plan.run_id)?;
-    let delivery = match plan.mode {
-        ipc_types::cli::Mode::Lockstep => Delivery::Lossless,
-        ipc_types::cli::Mode::Realtime => Delivery::DropWhenFull,
-    };
+    let delivery = plan.mode.delivery();
     let link = Link::open(&plan.run_id, Process::Supervisor, delivery)?;
     let mut session = Session {
         plan,

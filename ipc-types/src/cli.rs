@@ -22,6 +22,14 @@ impl Mode {
             Mode::Realtime => "realtime",
         }
     }
+
+    /// How the monitoring streams behave in this mode.
+    pub fn delivery(self) -> crate::link::Delivery {
+        match self {
+            Mode::Lockstep => crate::link::Delivery::Lossless,
+            Mode::Realtime => crate::link::Delivery::DropWhenFull,
+        }
+    }
 }
 
 /// Which run to join and how it is paced.

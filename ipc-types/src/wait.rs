@@ -8,7 +8,6 @@ use crate::link::{Ipc, termination};
 use anyhow::{Result, anyhow};
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::FileDescriptorBased;
-use std::time::Duration;
 
 /// Selectable wait strategy (CLI `--wait`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -105,7 +104,9 @@ impl Waiter {
                         // Sleep on the event, not the clock, until just before the sample is
                         // due: one that comes early (a plant catching up after a pause)
                         // wakes us instead of waiting out the sleep.
-                        let wake = expected.saturating_sub(self.wake_early_ns).min(deadline_ns.unwrap_or(u64::MAX));
+                        let wake = expected
+                            .saturating_sub(self.wake_early_ns)
+                            .min(deadline_ns.unwrap_or(u64::MAX));
                         loop {
                             let now = now_ns();
                             if now >= wake {
@@ -165,7 +166,11 @@ impl Waiter {
     fn sleep_on_event(&self, timeout_ns: u64) -> Result<()> {
         // SAFETY: the descriptor stays open for the listener's lifetime, which outlives this call.
         let fd = unsafe { self.listener.file_descriptor().native_handle() };
-        let mut pollfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        let mut pollfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
         let timeout = libc::timespec {
             tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t,
             tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long,

@@ -76,13 +76,7 @@ impl Timing {
     /// The timing group from the plant's (or a rebuilt) cycle accounting.
     pub fn from_counters(c: &ipc_types::timing::TimingCounters) -> Timing {
         Timing {
-            latency_us: c.latency_us.map(|l| LatencyUs {
-                p50: l.p50,
-                p99: l.p99,
-                p999: l.p999,
-                p9999: l.p9999,
-                max: l.max,
-            }),
+            latency_us: c.latency_us,
             deadline_misses: Some(c.deadline_misses),
             max_consecutive_misses: Some(c.max_consecutive_misses),
             stale_torques: Some(c.stale_torques),
@@ -93,15 +87,9 @@ impl Timing {
     }
 }
 
-/// Latency percentiles in microseconds (state published -> matching torque received).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LatencyUs {
-    pub p50: f64,
-    pub p99: f64,
-    pub p999: f64,
-    pub p9999: f64,
-    pub max: f64,
-}
+/// Latency percentiles in microseconds (state published -> matching torque received),
+/// the same type the plant writes.
+pub use ipc_types::timing::LatencyUs;
 
 /// `"recording"` group: cycles stored and cycles lost (gaps, drops).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -6,6 +6,7 @@
 //! their trajectories are bit-identical. Nothing called per cycle allocates: joint vectors
 //! are fixed arrays ([`Joints`]) whose entries beyond the model's `dof` stay 0.0.
 
+pub mod cycle;
 pub mod disturbance;
 pub mod integrator;
 pub mod model;

@@ -235,3 +235,36 @@ pub fn processes_mentioning(needle: &str) -> Vec<(u32, String)> {
 pub fn shared_memory_of(run_id: &str) -> Vec<PathBuf> {
     ipc_types::link::run_files(run_id)
 }
+
+/// Starts `hil run --quiet` for `duration` seconds of run `run_id` writing to `out`.
+pub fn spawn_run(run_id: &str, out: &Path, duration: &str) -> Spawned {
+    let out = out.to_string_lossy().into_owned();
+    spawn(
+        "hil",
+        &[
+            "run",
+            "--quiet",
+            "--duration",
+            duration,
+            "--out",
+            &out,
+            "--run-id",
+            run_id,
+        ],
+    )
+}
+
+/// Waits until the plant of run `run_id` is a running process (at most 30 s).
+pub fn wait_for_plant(run_id: &str) {
+    let start = Instant::now();
+    while !processes_mentioning(run_id)
+        .iter()
+        .any(|(_, c)| c.contains("/plant "))
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the plant of run {run_id} never started"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}

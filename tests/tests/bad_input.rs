@@ -176,17 +176,7 @@ fn a_second_run_with_the_id_of_a_live_run_is_refused() {
             &out1,
         ],
     );
-    let start = std::time::Instant::now();
-    while !processes_mentioning(&id)
-        .iter()
-        .any(|(_, c)| c.contains("/plant "))
-    {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "first run never started its plant"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_plant(&id);
     let out2 = second.path().to_string_lossy().into_owned();
     let line = fails_with_one_line(
         "hil",

@@ -239,30 +239,8 @@ fn twenty_sigkills_of_the_whole_run_then_a_clean_run_succeeds() {
     let dir = TempDir::new("kill20");
     let out = dir.path().to_string_lossy().into_owned();
     for round in 0..20 {
-        let running = spawn(
-            "hil",
-            &[
-                "run",
-                "--quiet",
-                "--duration",
-                "30",
-                "--out",
-                &out,
-                "--run-id",
-                &id,
-            ],
-        );
-        let start = std::time::Instant::now();
-        while !processes_mentioning(&id)
-            .iter()
-            .any(|(_, c)| c.contains("/plant "))
-        {
-            assert!(
-                start.elapsed() < Duration::from_secs(30),
-                "round {round}: plant never started"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        let running = spawn_run(&id, std::path::Path::new(&out), "30");
+        wait_for_plant(&id);
         std::thread::sleep(Duration::from_millis(50 + 10 * round));
         kill_group(running.pgid);
         drop(running);
@@ -280,19 +258,7 @@ fn shared_memory_and_run_files_are_owner_only() {
     let id = run_id("perm");
     let dir = TempDir::new("perm");
     let out = dir.path().to_string_lossy().into_owned();
-    let running = spawn(
-        "hil",
-        &[
-            "run",
-            "--quiet",
-            "--duration",
-            "3",
-            "--out",
-            &out,
-            "--run-id",
-            &id,
-        ],
-    );
+    let running = spawn_run(&id, std::path::Path::new(&out), "3");
     let start = std::time::Instant::now();
     while shared_memory_of(&id)
         .iter()

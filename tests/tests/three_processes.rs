@@ -133,7 +133,7 @@ fn two_simultaneous_runs_with_different_ids_both_succeed() {
     let _rt = realtime_lock();
     let (dir_a, dir_b) = (TempDir::new("a"), TempDir::new("b"));
     let (id_a, id_b) = (run_id("a"), run_id("b"));
-    let spawn_run = |dir: &TempDir, id: &str, mode: &str| {
+    let start = |dir: &TempDir, id: &str, mode: &str| {
         let out = dir.path().to_string_lossy().into_owned();
         spawn(
             "hil",
@@ -153,8 +153,8 @@ fn two_simultaneous_runs_with_different_ids_both_succeed() {
     };
     // One real-time and one lockstep run side by side: the lockstep one is as fast as
     // it can be, the worst neighbour for the real-time one.
-    let a = spawn_run(&dir_a, &id_a, "realtime");
-    let b = spawn_run(&dir_b, &id_b, "lockstep");
+    let a = start(&dir_a, &id_a, "realtime");
+    let b = start(&dir_b, &id_b, "lockstep");
     let (out_a, out_b) = (a.wait_output(LONG), b.wait_output(LONG));
     assert_success(&out_a, "realtime run a");
     assert_success(&out_b, "lockstep run b");
@@ -172,31 +172,9 @@ fn a_run_after_a_sigkilled_run_with_the_same_id_succeeds() {
     let id = run_id("killed");
     let first = TempDir::new("killed1");
     let out = first.path().to_string_lossy().into_owned();
-    let running = spawn(
-        "hil",
-        &[
-            "run",
-            "--quiet",
-            "--duration",
-            "30",
-            "--out",
-            &out,
-            "--run-id",
-            &id,
-        ],
-    );
+    let running = spawn_run(&id, std::path::Path::new(&out), "30");
     // Wait until the plant is running, then SIGKILL the whole run (supervisor and children).
-    let start = std::time::Instant::now();
-    while !processes_mentioning(&id)
-        .iter()
-        .any(|(_, c)| c.contains("/plant "))
-    {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "plant never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_plant(&id);
     std::thread::sleep(Duration::from_millis(500));
     kill_group(running.pgid);
     drop(running);

@@ -24,8 +24,8 @@ use ipc_types::MAX_DOF;
 use ipc_types::clock::{now_ns, process_cpu_ns, sleep_then_spin_until_ns};
 use ipc_types::messages::{State, Torque, plant_flags};
 use ipc_types::timing::CycleTiming;
-use plant::Plant;
 use plant::safety::{Arrival, Decision, FaultPolicy, HoldThenBrake, check_torque};
+use plant::{Plant, cycle};
 use scenario::Scenario;
 use serde::Serialize;
 use std::hint::black_box;
@@ -400,7 +400,6 @@ fn plant_realtime(
     let mut timing = CycleTiming::new();
     let mut overruns = 0;
     let dof = plant.dof();
-    let period_s = scenario.period_s();
     let period_ns = (1e9 / scenario.run.rate_hz).round() as u64;
     let deadline_ns = ((scenario.plant.safety.deadline_fraction * period_ns as f64) as u64).max(1);
     let mut policy = HoldThenBrake::from_config(&scenario.plant.safety);
@@ -421,7 +420,7 @@ fn plant_realtime(
 
         let mut stale = 0;
         let mut received = None;
-        while readable_before(fd, tick + deadline_ns)? {
+        while readable_before(fd, cycle::deadline(tick, sent, deadline_ns))? {
             let torque: Torque = read_frame(stream).context("the controller is gone")?;
             if torque.answers == k {
                 received = Some(torque);
@@ -459,40 +458,24 @@ fn plant_realtime(
         }
 
         let previous = applied;
-        let mut split_s = 0.0;
-        match decision {
-            Decision::Apply | Decision::Rearm => {
-                if decision == Decision::Rearm {
-                    plant.release_brake();
-                }
-                let (u, saturated) = plant.saturate(&torque.expect("accepted torque").u);
-                if saturated {
-                    timing.saturated();
-                }
-                applied = u;
-                split_s = ((arrived_ns - sent) as f64 * 1e-9).min(period_s);
-            }
-            Decision::Hold => {}
-            Decision::EngageBrake => {
-                plant.engage_brake();
-                applied = [0.0; MAX_DOF];
-                timing.set_safe_stop();
-            }
-            Decision::StayBraked => applied = [0.0; MAX_DOF],
+        let acting = cycle::apply(
+            &mut plant,
+            decision,
+            torque.as_ref().map(|t| &t.u),
+            (arrived_ns - sent) as f64 * 1e-9,
+            &previous,
+        );
+        applied = acting.torque;
+        if acting.saturated {
+            timing.saturated();
+        }
+        if decision == Decision::EngageBrake {
+            timing.set_safe_stop();
         }
         // The truth the plant process publishes to the monitor: same work, not sent.
         black_box(plant.acceleration(t, &applied));
         black_box(plant.disturbance(t));
-
-        if split_s > 0.0 {
-            plant.advance(t, split_s, &previous, plant.substeps_for(split_s));
-            let rest = period_s - split_s;
-            if rest > 0.0 {
-                plant.advance(t + split_s, rest, &applied, plant.substeps_for(rest));
-            }
-        } else {
-            plant.step_period(t, &applied);
-        }
+        cycle::integrate(&mut plant, t, &previous, &acting);
     }
     Ok(PlantRun {
         timing,

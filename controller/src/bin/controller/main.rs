@@ -9,7 +9,7 @@ use controller::Controller;
 use delay::{DelayInjector, DelaySpec};
 use ipc_types::cli::{LoopArgs, Mode, RunArgs, run_main};
 use ipc_types::clock::{now_ns, process_cpu_ns};
-use ipc_types::link::{self, Delivery, Link, PeerState, publish, receive};
+use ipc_types::link::{self, Link, PeerState, publish, receive};
 use ipc_types::messages::{
     Announce, AnnounceKind, Event, EventKind, Process, State, Telemetry, Torque,
 };
@@ -72,10 +72,7 @@ fn run(args: Args) -> Result<()> {
         eprintln!("controller: {warning}");
     }
     ipc_types::realtime::apply(&args.looping.realtime_request(), "controller");
-    let delivery = match args.run.mode {
-        Mode::Lockstep => Delivery::Lossless,
-        Mode::Realtime => Delivery::DropWhenFull,
-    };
+    let delivery = args.run.mode.delivery();
     let link = Link::open(&args.run.run_id, Process::Controller, delivery)?;
     if let PeerState::Alive(pid) = link.peer(Process::Controller)? {
         bail!(
@@ -119,7 +116,17 @@ fn run(args: Args) -> Result<()> {
     // for this long (the plant waits for our goodbye, so this bounds its exit time).
     let check_every_ns = 20_000_000;
 
+    // The torque sample is loaned before waiting, so answering costs only the write and
+    // the send (the loan touches the publisher's memory while we would idle anyway).
+    let mut loaned = None;
     let end = loop {
+        if loaned.is_none() {
+            loaned = Some(
+                torque
+                    .loan_uninit()
+                    .map_err(|e| anyhow::anyhow!("cannot loan a torque sample: {e:?}"))?,
+            );
+        }
         let deadline = now_ns() + check_every_ns;
         match waiter.wait(expected_ns, Some(deadline), || receive(&states))? {
             Waited::Ready(state) => {
@@ -136,17 +143,20 @@ fn run(args: Args) -> Result<()> {
                     injector.delay();
                 }
                 let stamp_ns = now_ns();
-                publish(
-                    &torque,
-                    Torque {
+                let sample = loaned
+                    .take()
+                    .expect("a torque sample is loaned before every wait");
+                sample
+                    .write_payload(Torque {
                         answers: state.seq,
                         stamp_ns,
                         controller_id: instance_id,
                         dof,
                         _reserved: 0,
                         u: out.u,
-                    },
-                )?;
+                    })
+                    .send()
+                    .map_err(|e| anyhow::anyhow!("cannot send torque: {e:?}"))?;
                 let _ = torque_ready.notify();
                 publish(
                     &telemetry,

@@ -5,7 +5,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use ipc_types::cli::{Mode, RunArgs, run_main};
-use ipc_types::link::{self, Delivery, Link, PeerState, publish, receive, termination};
+use ipc_types::link::{self, Link, PeerState, publish, receive, termination};
 use ipc_types::messages::{
     Announce, AnnounceKind, Event, EventKind, Process, State, Telemetry, Torque, Truth, cycle_flags,
 };
@@ -61,10 +61,7 @@ fn run(args: Args) -> Result<()> {
     let scenario = scenario::Scenario::load(&args.run.scenario)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let delivery = match args.run.mode {
-        Mode::Lockstep => Delivery::Lossless,
-        Mode::Realtime => Delivery::DropWhenFull,
-    };
+    let delivery = args.run.mode.delivery();
     let link = Link::open(&args.run.run_id, Process::Monitor, delivery)?;
     if let PeerState::Alive(pid) = link.peer(Process::Monitor)? {
         bail!(

@@ -10,7 +10,7 @@ mod report;
 use anyhow::{Result, bail};
 use clap::Parser;
 use ipc_types::cli::{LoopArgs, Mode, RunArgs, run_main};
-use ipc_types::link::{Delivery, Link, PeerState};
+use ipc_types::link::{Link, PeerState};
 use ipc_types::messages::Process;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -50,10 +50,7 @@ fn run(args: Args) -> Result<()> {
         report::check_writable(dir)?;
     }
     let realtime = ipc_types::realtime::apply(&args.looping.realtime_request(), "plant");
-    let delivery = match args.run.mode {
-        Mode::Lockstep => Delivery::Lossless,
-        Mode::Realtime => Delivery::DropWhenFull,
-    };
+    let delivery = args.run.mode.delivery();
     let link = Link::open(&args.run.run_id, Process::Plant, delivery)?;
     if let PeerState::Alive(pid) = link.peer(Process::Plant)? {
         bail!(

@@ -13,13 +13,8 @@ use ipc_types::link::{publish, receive, termination};
 use ipc_types::messages::{EventKind, State, Torque, Truth, cycle_flags, plant_flags};
 use ipc_types::wait::Waited;
 use plant::safety::{Arrival, Decision, FaultPolicy, HoldThenBrake, check_torque};
-use plant::{Joints, MAX_DOF, Plant};
+use plant::{Joints, MAX_DOF, Plant, cycle};
 use scenario::Scenario;
-
-// The deadline of cycle k is `deadline_fraction` of a period after its tick. When the
-// plant itself reaches the tick late (the VM paused it, a stop fault), the controller
-// still gets its full budget from the moment the state was sent: the cycle counts as a
-// plant overrun, and a miss only if the controller then fails to answer in time.
 
 /// Start cycle 0 this long after the handshake, so every peer is settled in its wait.
 const START_DELAY_NS: u64 = 5_000_000;
@@ -32,7 +27,6 @@ pub fn run(
 ) -> Result<Outcome> {
     let mut outcome = Outcome::new();
     let dof = plant.dof();
-    let period_s = scenario.period_s();
     let period_ns = (1e9 / scenario.run.rate_hz).round() as u64;
     let deadline_ns = ((scenario.plant.safety.deadline_fraction * period_ns as f64) as u64).max(1);
     let spin_ns = args.tick_spin_us * 1000;
@@ -57,6 +51,11 @@ pub fn run(
             // The plant itself was stalled (e.g. SIGSTOP): keep the cycle count, run late.
             outcome.overruns += 1;
         }
+        // Loaned before the tick, so publishing at the tick is only the write and the send.
+        let state_sample = ports
+            .state
+            .loan_uninit()
+            .map_err(|e| anyhow::anyhow!("cannot loan a state sample: {e:?}"))?;
         sleep_then_spin_until_ns(tick, spin_ns);
         if let Some(id) = ports.poll_announcements()? {
             policy.controller_announced(id);
@@ -69,9 +68,8 @@ pub fn run(
             0
         };
         let sent = now_ns();
-        publish(
-            &ports.state,
-            State {
+        state_sample
+            .write_payload(State {
                 seq: k,
                 stamp_ns: sent,
                 t,
@@ -79,15 +77,17 @@ pub fn run(
                 flags: braked_flag,
                 q: *plant.q(),
                 dq: *plant.dq(),
-            },
-        )?;
+            })
+            .send()
+            .map_err(|e| anyhow::anyhow!("cannot send state: {e:?}"))?;
         let _ = ports.state_ready.notify();
 
         let mut flags = 0u32;
         let mut stale = 0u64;
-        let waited = ports
-            .torque_waiter
-            .wait(None, Some(tick.max(sent) + deadline_ns), || {
+        let waited = ports.torque_waiter.wait(
+            None,
+            Some(cycle::deadline(tick, sent, deadline_ns)),
+            || {
                 while let Some(torque) = receive(&ports.torque)? {
                     if torque.answers == k {
                         return Ok(Some(torque));
@@ -97,7 +97,8 @@ pub fn run(
                     }
                 }
                 Ok(None)
-            })?;
+            },
+        )?;
         let arrived_ns = now_ns();
         if stale > 0 {
             flags |= cycle_flags::STALE_REJECTED;
@@ -167,29 +168,25 @@ pub fn run(
 
         // The torque of the previous cycle acts until the new one arrives.
         let previous = applied;
-        let mut split_s = 0.0;
+        let acting = cycle::apply(
+            &mut plant,
+            decision,
+            torque.as_ref().map(|t| &t.u),
+            (arrived_ns - sent) as f64 * 1e-9,
+            &previous,
+        );
+        applied = acting.torque;
+        if acting.saturated {
+            flags |= cycle_flags::SATURATED;
+            outcome.timing.saturated();
+        }
         match decision {
-            Decision::Apply | Decision::Rearm => {
-                if decision == Decision::Rearm {
-                    plant.release_brake();
-                    outcome.keep(ports.event(EventKind::Rearmed, k, t, 0)?);
-                }
-                let (u, saturated) = plant.saturate(&torque.expect("accepted torque").u);
-                if saturated {
-                    flags |= cycle_flags::SATURATED;
-                    outcome.timing.saturated();
-                }
-                applied = u;
-                split_s = ((arrived_ns - sent) as f64 * 1e-9).min(period_s);
-            }
-            Decision::Hold => {}
+            Decision::Rearm => outcome.keep(ports.event(EventKind::Rearmed, k, t, 0)?),
             Decision::EngageBrake => {
-                plant.engage_brake();
-                applied = [0.0; MAX_DOF];
                 outcome.timing.set_safe_stop();
                 outcome.keep(ports.event(EventKind::BrakeEngaged, k, t, misses_before + 1)?);
             }
-            Decision::StayBraked => applied = [0.0; MAX_DOF],
+            _ => {}
         }
         if plant.braked() {
             flags |= cycle_flags::BRAKED;
@@ -212,15 +209,7 @@ pub fn run(
         };
         publish(&ports.truth, truth)?;
 
-        if split_s > 0.0 {
-            plant.advance(t, split_s, &previous, plant.substeps_for(split_s));
-            let rest = period_s - split_s;
-            if rest > 0.0 {
-                plant.advance(t + split_s, rest, &applied, plant.substeps_for(rest));
-            }
-        } else {
-            plant.step_period(t, &applied);
-        }
+        cycle::integrate(&mut plant, t, &previous, &acting);
         outcome.cycles_run = k + 1;
     }
     outcome.cpu_ns = process_cpu_ns() - cpu0;

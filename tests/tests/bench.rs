@@ -1,0 +1,95 @@
+//! The benchmark runs in quick mode and writes well-formed results. No timing
+//! thresholds: those are what the benchmark reports, not what a test may assert.
+
+use hil_tests::*;
+use serde_json::Value;
+use std::time::Duration;
+
+fn ordered(x: &Value, what: &str) {
+    let keys = ["p50_us", "p99_us", "p999_us", "max_us"];
+    let values: Vec<f64> = keys
+        .iter()
+        .map(|k| {
+            x[k].as_f64()
+                .unwrap_or_else(|| panic!("{what}.{k} missing: {x}"))
+        })
+        .collect();
+    assert!(values[0] > 0.0, "{what}: p50 is zero");
+    assert!(
+        values.windows(2).all(|w| w[0] <= w[1]),
+        "{what}: percentiles out of order: {values:?}"
+    );
+}
+
+#[test]
+fn quick_bench_writes_well_formed_results() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("bench");
+    let out = dir.path().to_string_lossy().into_owned();
+    let output = hil(
+        &[
+            "bench",
+            "--quick",
+            "--duration",
+            "1",
+            "--round-trips",
+            "2000",
+            "--rates",
+            "1000,10000",
+            "--out",
+            &out,
+        ],
+        Duration::from_secs(300),
+    );
+    assert_success(&output, "hil bench --quick");
+    let b = read_json(&dir.path().join("bench.json"));
+    assert!(b["machine"]["cpu"].is_string() && b["machine"]["kernel"].is_string());
+    assert!(b["machine"]["cores"].as_u64().unwrap() >= 1);
+    for key in ["floor", "iceoryx2_raw", "iceoryx2_event", "uds_raw"] {
+        ordered(&b[key], key);
+        assert_eq!(b[key]["samples"], 2000, "{key}");
+    }
+    for (rate, cycles) in [("1000", 1000), ("10000", 10_000)] {
+        let r = &b["realtime"][rate];
+        ordered(r, &format!("realtime.{rate}"));
+        assert_eq!(
+            r["cycles"], cycles,
+            "realtime.{rate}: cycles = rate x duration"
+        );
+        assert_eq!(r["wait"], "hybrid");
+        assert!(r["misses"].as_u64().unwrap() <= cycles);
+        for cpu in ["cpu_plant", "cpu_controller"] {
+            let share = r[cpu].as_f64().unwrap();
+            assert!(
+                (0.0..=1.05).contains(&share),
+                "realtime.{rate}.{cpu} = {share}"
+            );
+        }
+    }
+    let u = &b["uds"]["1000"];
+    ordered(u, "uds.1000");
+    assert_eq!(u["cycles"], 1000);
+    for v in [
+        "realtime-1000-no-monitor",
+        "realtime-1000-spin",
+        "realtime-1000-event",
+        "realtime-1000-hog",
+    ] {
+        assert_eq!(b["variants"][v]["cycles"], 1000, "{v}");
+    }
+    let l = &b["lockstep"];
+    assert!(
+        l["cycles_per_s"].as_f64().unwrap() > 0.0
+            && l["in_process_cycles_per_s"].as_f64().unwrap() > 0.0
+    );
+    let targets = b["targets"].as_array().unwrap();
+    assert!(targets.len() >= 6 && targets.iter().all(|t| t["reached"].is_boolean()));
+    let md = std::fs::read_to_string(dir.path().join("bench.md")).unwrap();
+    assert!(md.contains("## Targets") && md.contains("iceoryx2 raw, busy-poll"));
+    assert!(
+        std::fs::metadata(dir.path().join("latency.png"))
+            .unwrap()
+            .len()
+            > 1000
+    );
+}
