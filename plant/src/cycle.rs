@@ -141,8 +141,10 @@ mod tests {
     #[test]
     fn a_split_cycle_with_the_same_torque_matches_a_whole_period() {
         let (mut a, mut b) = (plant(), plant());
+        // An uncontrolled arm falls chaotically, so compare over a short horizon (20 ms),
+        // where both paths must agree to integrator round-off.
         let u = [3.0; MAX_DOF];
-        for k in 0..500 {
+        for k in 0..20 {
             let t = k as f64 * a.period();
             integrate(
                 &mut a,
