@@ -14,53 +14,47 @@
 //! polynomial is `(z - (1 - w0 h))^2`: a double eigenvalue `1 - w0 h`, stable for `w0 h < 2`
 //! and free of sample-rate sign alternation for `w0 h < 1`.
 
-use super::Observer;
-use crate::{Joints, MAX_DOF};
+use super::{ExtendedState, Observer};
+use crate::Joints;
 use scenario::LesoGains;
 
 #[derive(Debug, Clone)]
 pub struct Leso {
-    dof: usize,
     beta1: f64,
     beta2: f64,
-    xhat: Joints,
-    dhat: Joints,
+    state: ExtendedState,
 }
 
 impl Leso {
     pub fn new(dof: usize, gains: LesoGains) -> Leso {
         let w0 = gains.w0;
         Leso {
-            dof: dof.min(MAX_DOF),
+            state: ExtendedState::new(dof),
             beta1: 2.0 * w0,
             beta2: w0 * w0,
-            xhat: [0.0; MAX_DOF],
-            dhat: [0.0; MAX_DOF],
         }
     }
 }
 
 impl Observer for Leso {
     fn estimate(&self) -> &Joints {
-        &self.dhat
+        &self.state.dhat
     }
 
     fn velocity_estimate(&self) -> &Joints {
-        &self.xhat
+        &self.state.xhat
     }
 
     fn update(&mut self, dq: &Joints, nominal_acc: &Joints, h: f64) {
-        for j in 0..self.dof {
-            let xt = dq[j] - self.xhat[j];
-            self.xhat[j] += h * (nominal_acc[j] + self.dhat[j] + self.beta1 * xt);
-            self.dhat[j] += h * self.beta2 * xt;
+        for j in 0..self.state.dof {
+            let xt = dq[j] - self.state.xhat[j];
+            self.state.xhat[j] += h * (nominal_acc[j] + self.state.dhat[j] + self.beta1 * xt);
+            self.state.dhat[j] += h * self.beta2 * xt;
         }
     }
 
     fn reset(&mut self, dq: &Joints) {
-        self.xhat = [0.0; MAX_DOF];
-        self.xhat[..self.dof].copy_from_slice(&dq[..self.dof]);
-        self.dhat = [0.0; MAX_DOF];
+        self.state.reset(dq);
     }
 }
 

@@ -36,6 +36,34 @@ pub trait Observer: Send {
     fn reset(&mut self, dq: &Joints);
 }
 
+/// What the extended-state observers (SMDOB, LESO, STO) carry for `dof` joints: the
+/// velocity estimate `xhat` and the disturbance estimate `dhat`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ExtendedState {
+    pub dof: usize,
+    pub xhat: Joints,
+    pub dhat: Joints,
+}
+
+impl ExtendedState {
+    /// The paper's start: xhat = dhat = 0.
+    pub fn new(dof: usize) -> Self {
+        ExtendedState {
+            dof: dof.min(crate::MAX_DOF),
+            xhat: [0.0; crate::MAX_DOF],
+            dhat: [0.0; crate::MAX_DOF],
+        }
+    }
+
+    /// Bumpless (re)start: xhat = dq, dhat = 0, so the first torque after a restart
+    /// carries no estimate that could jump.
+    pub fn reset(&mut self, dq: &Joints) {
+        let dof = self.dof;
+        *self = ExtendedState::new(dof);
+        self.xhat[..dof].copy_from_slice(&dq[..dof]);
+    }
+}
+
 /// `sgn` with `sgn(0) = 0`, as the set-valued sign's single-valued selection used by the
 /// explicit discretisations.
 pub(crate) fn sgn(x: f64) -> f64 {

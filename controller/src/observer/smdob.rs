@@ -15,51 +15,45 @@
 //!
 //! Initial state `xhat = dhat = 0` (paper Sec. 4).
 
-use super::{Observer, sgn};
-use crate::{Joints, MAX_DOF};
+use super::{ExtendedState, Observer, sgn};
+use crate::Joints;
 use scenario::SmdobGains;
 
 #[derive(Debug, Clone)]
 pub struct Smdob {
-    dof: usize,
     gains: SmdobGains,
-    xhat: Joints,
-    dhat: Joints,
+    state: ExtendedState,
 }
 
 impl Smdob {
     pub fn new(dof: usize, gains: SmdobGains) -> Smdob {
         Smdob {
-            dof: dof.min(MAX_DOF),
+            state: ExtendedState::new(dof),
             gains,
-            xhat: [0.0; MAX_DOF],
-            dhat: [0.0; MAX_DOF],
         }
     }
 }
 
 impl Observer for Smdob {
     fn estimate(&self) -> &Joints {
-        &self.dhat
+        &self.state.dhat
     }
 
     fn velocity_estimate(&self) -> &Joints {
-        &self.xhat
+        &self.state.xhat
     }
 
     fn update(&mut self, dq: &Joints, nominal_acc: &Joints, h: f64) {
         let SmdobGains { l1, l2, l3 } = self.gains;
-        for j in 0..self.dof {
-            let xt = dq[j] - self.xhat[j];
-            self.xhat[j] += h * (nominal_acc[j] + self.dhat[j] + l1 * xt);
-            self.dhat[j] += h * (-l2 * self.dhat[j] + l3 * sgn(xt));
+        for j in 0..self.state.dof {
+            let xt = dq[j] - self.state.xhat[j];
+            self.state.xhat[j] += h * (nominal_acc[j] + self.state.dhat[j] + l1 * xt);
+            self.state.dhat[j] += h * (-l2 * self.state.dhat[j] + l3 * sgn(xt));
         }
     }
 
     fn reset(&mut self, dq: &Joints) {
-        self.xhat = [0.0; MAX_DOF];
-        self.xhat[..self.dof].copy_from_slice(&dq[..self.dof]);
-        self.dhat = [0.0; MAX_DOF];
+        self.state.reset(dq);
     }
 }
 

@@ -19,53 +19,47 @@
 //! `dhat_{k+1} = dhat_k + h k2 sgn(xt_k)`. Once sliding, `dhat` chatters by `h k2` per
 //! sample and `xt` stays within O(h^2); the linear term alone is stable for `k3 h < 2`.
 
-use super::{Observer, sgn};
-use crate::{Joints, MAX_DOF};
+use super::{ExtendedState, Observer, sgn};
+use crate::Joints;
 use scenario::StoGains;
 
 #[derive(Debug, Clone)]
 pub struct Sto {
-    dof: usize,
     gains: StoGains,
-    xhat: Joints,
-    dhat: Joints,
+    state: ExtendedState,
 }
 
 impl Sto {
     pub fn new(dof: usize, gains: StoGains) -> Sto {
         Sto {
-            dof: dof.min(MAX_DOF),
+            state: ExtendedState::new(dof),
             gains,
-            xhat: [0.0; MAX_DOF],
-            dhat: [0.0; MAX_DOF],
         }
     }
 }
 
 impl Observer for Sto {
     fn estimate(&self) -> &Joints {
-        &self.dhat
+        &self.state.dhat
     }
 
     fn velocity_estimate(&self) -> &Joints {
-        &self.xhat
+        &self.state.xhat
     }
 
     fn update(&mut self, dq: &Joints, nominal_acc: &Joints, h: f64) {
         let StoGains { k1, k2, k3 } = self.gains;
-        for j in 0..self.dof {
-            let xt = dq[j] - self.xhat[j];
+        for j in 0..self.state.dof {
+            let xt = dq[j] - self.state.xhat[j];
             let s = sgn(xt);
-            self.xhat[j] +=
-                h * (nominal_acc[j] + self.dhat[j] + k1 * xt.abs().sqrt() * s + k3 * xt);
-            self.dhat[j] += h * k2 * s;
+            self.state.xhat[j] +=
+                h * (nominal_acc[j] + self.state.dhat[j] + k1 * xt.abs().sqrt() * s + k3 * xt);
+            self.state.dhat[j] += h * k2 * s;
         }
     }
 
     fn reset(&mut self, dq: &Joints) {
-        self.xhat = [0.0; MAX_DOF];
-        self.xhat[..self.dof].copy_from_slice(&dq[..self.dof]);
-        self.dhat = [0.0; MAX_DOF];
+        self.state.reset(dq);
     }
 }
 
