@@ -360,11 +360,9 @@ impl Session<'_> {
                 pid as u64,
             ),
         );
-        eprintln!(
-            "hil: injected {} on {} (pid {pid}) at {run_time_s:.3} s",
-            fault.action_name(),
-            fault.process
-        );
+        if self.plan.echo {
+            eprintln!("hil: injected {} on {} (pid {pid}) at {run_time_s:.3} s", fault.action_name(), fault.process);
+        }
         self.outcome.injected.push(InjectedFault {
             fault,
             pid,
