@@ -10,6 +10,7 @@
 #   ./launch.sh bench [--quick]      latency benchmark on pinned cores
 #   ./launch.sh soak --runs 50       repeated random kill/stop faults
 #   ./launch.sh --help               all commands; ./launch.sh run --help for run options
+# Relative paths in options are relative to the repository (the script runs from there).
 set -euo pipefail
 cd "$(dirname "$0")"
 
