@@ -361,7 +361,11 @@ impl Session<'_> {
             ),
         );
         if self.plan.echo {
-            eprintln!("hil: injected {} on {} (pid {pid}) at {run_time_s:.3} s", fault.action_name(), fault.process);
+            eprintln!(
+                "hil: injected {} on {} (pid {pid}) at {run_time_s:.3} s",
+                fault.action_name(),
+                fault.process
+            );
         }
         self.outcome.injected.push(InjectedFault {
             fault,
