@@ -22,6 +22,8 @@ enum Command {
     Compare(commands::compare::CompareCommand),
     /// Measure latency and throughput on pinned cores against the raw baselines.
     Bench(commands::bench::BenchCommand),
+    /// Print what a recording holds (header, counts, every cycle or event as text).
+    Inspect(commands::inspect::InspectCommand),
     /// Repeat short real-time runs with random kill/stop faults and report detection and leftovers.
     Soak(commands::soak::SoakCommand),
     /// The second process of a benchmark baseline (started by `hil::bench`, not by hand).
@@ -37,6 +39,7 @@ fn main() -> ExitCode {
         Command::Run(c) => c.execute(),
         Command::Compare(c) => c.execute(),
         Command::Bench(c) => c.execute(),
+        Command::Inspect(c) => c.execute(),
         Command::Soak(c) => c.execute(),
         Command::BenchPeer(c) => c.execute(),
     };

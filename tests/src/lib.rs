@@ -98,6 +98,10 @@ pub fn realtime_lock() -> MutexGuard<'static, ()> {
 pub struct Spawned {
     pub child: Child,
     pub pgid: i32,
+    /// Where the process's stdout and stderr go (files, not pipes: a long output must not
+    /// block the process while the harness waits for it).
+    stdout: PathBuf,
+    stderr: PathBuf,
 }
 
 impl Spawned {
@@ -124,16 +128,9 @@ impl Spawned {
     }
 
     fn take_output(&mut self) -> Output {
-        use std::io::Read;
         let status = self.child.wait().expect("wait");
-        let mut stdout = Vec::new();
-        let mut stderr = Vec::new();
-        if let Some(mut s) = self.child.stdout.take() {
-            let _ = s.read_to_end(&mut stdout);
-        }
-        if let Some(mut s) = self.child.stderr.take() {
-            let _ = s.read_to_end(&mut stderr);
-        }
+        let stdout = std::fs::read(&self.stdout).unwrap_or_default();
+        let stderr = std::fs::read(&self.stderr).unwrap_or_default();
         Output {
             status,
             stdout,
@@ -146,6 +143,8 @@ impl Drop for Spawned {
     fn drop(&mut self) {
         kill_group(self.pgid);
         let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.stdout);
+        let _ = std::fs::remove_file(&self.stderr);
     }
 }
 
@@ -154,21 +153,31 @@ pub fn kill_group(pgid: i32) {
     unsafe { libc::kill(-pgid, libc::SIGKILL) };
 }
 
-/// Starts `binary args...` in a new process group with piped output. Its stdout and
-/// stderr go to files in `log_dir` so a long run cannot block on a full pipe.
+/// Starts `binary args...` in a new process group; its stdout and stderr go to
+/// temporary files read back by [`Spawned::wait_output`].
 pub fn spawn(binary: &str, args: &[&str]) -> Spawned {
     use std::os::unix::process::CommandExt;
+    let base = std::env::temp_dir().join(run_id(&format!("{binary}-output")));
+    let (stdout, stderr) = (base.with_extension("stdout"), base.with_extension("stderr"));
+    let file = |path: &Path| {
+        std::fs::File::create(path).unwrap_or_else(|e| panic!("create {}: {e}", path.display()))
+    };
     let child = Command::new(bin_dir().join(binary))
         .args(args)
         .current_dir(workspace_dir())
         .process_group(0)
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stdout(file(&stdout))
+        .stderr(file(&stderr))
         .spawn()
         .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
     let pgid = child.id() as i32;
-    Spawned { child, pgid }
+    Spawned {
+        child,
+        pgid,
+        stdout,
+        stderr,
+    }
 }
 
 /// Runs `hil <args>` to completion.

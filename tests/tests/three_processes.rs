@@ -117,6 +117,27 @@ fn realtime_run_at_1khz_completes_with_consistent_counts() {
         );
     }
     assert!(dir.path().join("recording-0.bin").exists());
+    // `hil inspect` reads the recording back: a header line, then one line per cycle.
+    let recording = dir.path().join("recording-0.bin");
+    let inspect = hil(&["inspect", "--cycles", &recording.to_string_lossy()], LONG);
+    assert_success(&inspect, "hil inspect");
+    let lines: Vec<String> = text(&inspect.stdout).lines().map(str::to_string).collect();
+    assert!(
+        !lines.is_empty(),
+        "no output; stderr: {}",
+        text(&inspect.stderr)
+    );
+    assert!(lines[0].contains("3000 cycles"), "{}", lines[0]);
+    assert_eq!(lines.len(), 3001);
+    let cycles: Vec<u64> = lines[1..]
+        .iter()
+        .map(|l| l.split_whitespace().next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(
+        cycles,
+        (0..3000).collect::<Vec<u64>>(),
+        "cycles recorded in order, none missing"
+    );
     assert!(
         processes_mentioning(&id).is_empty(),
         "processes left running"

@@ -1,4 +1,5 @@
 pub mod bench;
 pub mod compare;
+pub mod inspect;
 pub mod run;
 pub mod soak;
