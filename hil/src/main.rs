@@ -22,6 +22,8 @@ enum Command {
     Compare(commands::compare::CompareCommand),
     /// Measure latency and throughput on pinned cores against the raw baselines.
     Bench(commands::bench::BenchCommand),
+    /// Remove what killed runs left in shared memory (never touches a live run).
+    Clean(commands::clean::CleanCommand),
     /// Print what a recording holds (header, counts, every cycle or event as text).
     Inspect(commands::inspect::InspectCommand),
     /// Repeat short real-time runs with random kill/stop faults and report detection and leftovers.
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
         Command::Run(c) => c.execute(),
         Command::Compare(c) => c.execute(),
         Command::Bench(c) => c.execute(),
+        Command::Clean(c) => c.execute(),
         Command::Inspect(c) => c.execute(),
         Command::Soak(c) => c.execute(),
         Command::BenchPeer(c) => c.execute(),

@@ -154,6 +154,81 @@ pub fn run_files(run_id: &str) -> Vec<std::path::PathBuf> {
     found
 }
 
+/// The run id in the name of one of a run's files: `hil_<id>_<40-hex hash>_...` for
+/// service and management files, `hil_<id>_<node id>.<suffix>` for node files.
+fn run_id_of_file(name: &str) -> Option<&str> {
+    let rest = name.strip_prefix("hil_")?;
+    for (i, _) in rest.match_indices('_') {
+        let tail = &rest.as_bytes()[i + 1..];
+        if tail.len() > 40 && tail[40] == b'_' && tail[..40].iter().all(u8::is_ascii_hexdigit) {
+            return Some(&rest[..i]);
+        }
+    }
+    // Node files: the last `_` followed by decimal digits up to a `.`.
+    rest.match_indices('_').rev().find_map(|(i, _)| {
+        let digits = rest[i + 1..].split('.').next()?;
+        (!digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())).then(|| &rest[..i])
+    })
+}
+
+/// Run ids that have files in `/dev/shm` or `/tmp/iceoryx2` (live runs and leftovers).
+pub fn runs_with_files() -> Vec<String> {
+    let mut ids = std::collections::BTreeSet::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+        for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if let Some(id) = run_id_of_file(&name)
+                && services::validate_run_id(id).is_ok()
+            {
+                ids.insert(id.to_string());
+            }
+        }
+    }
+    ids.into_iter().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::run_id_of_file;
+
+    #[test]
+    fn run_ids_are_read_from_every_kind_of_file_name() {
+        let hash = "9204dd183d1c4d8e1ff592a30766ffa6765aa8b5";
+        assert_eq!(
+            run_id_of_file(&format!("hil_r-1_{hash}_node.0_10_0.global_mgmt")),
+            Some("r-1")
+        );
+        assert_eq!(
+            run_id_of_file(&format!("hil_a_b_{hash}_1584565315.data")),
+            Some("a_b")
+        );
+        assert_eq!(
+            run_id_of_file("hil_t-x-1-2_7526675645277290117417356233367.node_monitor"),
+            Some("t-x-1-2")
+        );
+        assert_eq!(run_id_of_file("iox2_something"), None);
+        assert_eq!(run_id_of_file("hil_nodigits_abc.node"), None);
+    }
+}
+
+/// Removes what runs whose processes are all gone left behind (killed runs). Runs with
+/// a live process are left alone. Returns the run ids cleaned.
+pub fn clean_stale_runs(filter: impl Fn(&str) -> bool) -> Result<Vec<String>> {
+    let mut cleaned = Vec::new();
+    for id in runs_with_files().into_iter().filter(|id| filter(id)) {
+        if list_nodes(&id)?
+            .iter()
+            .any(|n| n.alive && process_running(n.pid))
+        {
+            continue;
+        }
+        remove_dead_nodes(&id)?;
+        remove_run_files(&id)?;
+        cleaned.push(id);
+    }
+    Ok(cleaned)
+}
+
 /// Once no node of a run is left, removes the run's remaining files in `/dev/shm` (the
 /// per-prefix management counter iceoryx2 keeps after every port is gone). Returns the
 /// paths removed; does nothing while any node of the run exists.

@@ -330,3 +330,44 @@ fn shared_memory_and_run_files_are_owner_only() {
     let dir_mode = std::fs::metadata(dir.path()).unwrap().permissions().mode() & 0o777;
     assert_eq!(dir_mode, 0o700);
 }
+
+#[test]
+fn hil_clean_removes_what_a_killed_run_left_and_spares_live_runs() {
+    let _rt = realtime_lock();
+    let (killed, live) = (run_id("clean-killed"), run_id("clean-live"));
+    let (dir_killed, dir_live) = (TempDir::new("clean1"), TempDir::new("clean2"));
+    let running = spawn_run(&killed, dir_killed.path(), "30");
+    wait_for_plant(&killed);
+    std::thread::sleep(Duration::from_millis(300));
+    kill_group(running.pgid);
+    drop(running);
+    assert!(
+        !shared_memory_of(&killed).is_empty(),
+        "the killed run left nothing: the test proves nothing"
+    );
+    let other = spawn_run(&live, dir_live.path(), "3");
+    wait_for_plant(&live);
+    let out = hil(&["clean", "--prefix", "t-clean-"], LONG);
+    assert_success(&out, "hil clean");
+    assert!(
+        text(&out.stdout).contains(&format!("cleaned run {killed}")),
+        "{}",
+        text(&out.stdout)
+    );
+    assert!(
+        !text(&out.stdout).contains(&live),
+        "a live run was touched: {}",
+        text(&out.stdout)
+    );
+    assert!(
+        shared_memory_of(&killed).is_empty(),
+        "left: {:?}",
+        shared_memory_of(&killed)
+    );
+    let out = other.wait_output(LONG);
+    assert_success(&out, "the live run");
+    assert_eq!(
+        read_json(&dir_live.path().join("summary.json"))["recording"]["lost"],
+        0
+    );
+}

@@ -1,4 +1,5 @@
 pub mod bench;
+pub mod clean;
 pub mod compare;
 pub mod inspect;
 pub mod run;
