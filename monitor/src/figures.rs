@@ -315,6 +315,23 @@ fn require_dof(dof: usize, path: &Path) -> Result<(), FigureError> {
     Ok(())
 }
 
+/// Column 0 of the error figures shows e1, column 1 dtilde: caption, axis label, value.
+fn error_panel(joint: usize, col: usize) -> (String, &'static str, fn(&CycleRecord, usize) -> f64) {
+    if col == 0 {
+        (
+            format!("joint {}: tracking error e1", joint + 1),
+            "e1 (rad)",
+            e1_of,
+        )
+    } else {
+        (
+            format!("joint {}: estimation error dtilde", joint + 1),
+            "dtilde (rad/s^2)",
+            dtilde_of,
+        )
+    }
+}
+
 /// Paper Figures 1-4: for each joint (one row each) the tracking error e1 and the
 /// estimation error dtilde = dbar - dhat over time.
 pub fn plot_tracking(records: &[CycleRecord], path: &Path, title: &str) -> Result<(), FigureError> {
@@ -326,19 +343,7 @@ pub fn plot_tracking(records: &[CycleRecord], path: &Path, title: &str) -> Resul
         (1400, 60 + 330 * dof as u32),
         (dof, 2),
         |j, col, area| {
-            let (caption, y_desc, f): (_, _, fn(&CycleRecord, usize) -> f64) = if col == 0 {
-                (
-                    format!("joint {}: tracking error e1", j + 1),
-                    "e1 (rad)",
-                    e1_of,
-                )
-            } else {
-                (
-                    format!("joint {}: estimation error dtilde", j + 1),
-                    "dtilde (rad/s^2)",
-                    dtilde_of,
-                )
-            };
+            let (caption, y_desc, f) = error_panel(j, col);
             let line = Line {
                 label: None,
                 color: PALETTE[0],
@@ -389,19 +394,7 @@ pub fn plot_overlay(
         (1400, 60 + 330 * dof as u32),
         (dof, 2),
         |j, col, area| {
-            let (caption, y_desc, f): (_, _, fn(&CycleRecord, usize) -> f64) = if col == 0 {
-                (
-                    format!("joint {}: tracking error e1", j + 1),
-                    "e1 (rad)",
-                    e1_of,
-                )
-            } else {
-                (
-                    format!("joint {}: estimation error dtilde", j + 1),
-                    "dtilde (rad/s^2)",
-                    dtilde_of,
-                )
-            };
+            let (caption, y_desc, f) = error_panel(j, col);
             let lines: Vec<Line> = series
                 .iter()
                 .enumerate()
