@@ -148,8 +148,9 @@ fn describe(status: &ExitStatus) -> String {
 
 /// Refuses a run id that live processes are using (joining would command their robot),
 /// and removes what killed processes of an earlier run with this id left behind. A
-/// process killed a moment ago may still hold its node while it dies: that is waited
-/// out (up to 3 s), not mistaken for a live run.
+/// process killed a moment ago may still be exiting, or hold its node as a zombie: that
+/// is waited out (1 s for a running process, 3 s for a dead one's node), not mistaken
+/// for a live run.
 pub fn claim_run_id(run_id: &str) -> Result<()> {
     let start = Instant::now();
     loop {
@@ -162,7 +163,8 @@ pub fn claim_run_id(run_id: &str) -> Result<()> {
             .filter(|n| link::process_running(n.pid))
             .map(|n| format!("{} (pid {})", n.name, n.pid))
             .collect();
-        if !live.is_empty() {
+        // A process SIGKILLed a moment ago may still be exiting: give it a second.
+        if !live.is_empty() && start.elapsed() > Duration::from_secs(1) {
             bail!(
                 "run id `{run_id}` is in use by live processes: {}; choose another --run-id",
                 live.join(", ")

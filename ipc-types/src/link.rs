@@ -5,7 +5,7 @@
 use crate::messages::{Announce, Event, State, Telemetry, Torque, Truth};
 use crate::messages::{AnnounceKind, EventKind, Process};
 use crate::services::{self, Topic, Wake};
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -253,7 +253,6 @@ pub fn remove_run_files(run_id: &str) -> Result<Vec<std::path::PathBuf>> {
 /// One process's connection to a run.
 pub struct Link {
     run_id: String,
-    process: Process,
     delivery: Delivery,
     node: Node<Ipc>,
 }
@@ -274,18 +273,9 @@ impl Link {
             .map_err(|e| anyhow!("cannot create iceoryx2 node for {process}: {e:?}"))?;
         Ok(Link {
             run_id: run_id.to_string(),
-            process,
             delivery,
             node,
         })
-    }
-
-    pub fn run_id(&self) -> &str {
-        &self.run_id
-    }
-
-    pub fn process(&self) -> Process {
-        self.process
     }
 
     fn service_name(&self, topic: &str) -> Result<ServiceName> {
@@ -514,9 +504,4 @@ pub mod termination {
     pub fn requested() -> bool {
         REQUESTED.load(Ordering::Relaxed)
     }
-}
-
-/// Context for errors of a process's main loop.
-pub fn context<T>(result: Result<T>, what: &str) -> Result<T> {
-    result.with_context(|| what.to_string())
 }

@@ -79,10 +79,6 @@ impl Waiter {
         }
     }
 
-    pub fn strategy(&self) -> WaitStrategy {
-        self.strategy
-    }
-
     /// Polls `poll` until it yields, `deadline_ns` passes or termination is requested.
     /// `expected_ns`, if known, is when the sample should arrive (Hybrid sleeps until
     /// just before it). Always polls again after a wake-up: a notification may be stale.
@@ -185,10 +181,5 @@ impl Waiter {
             }
         }
         Ok(())
-    }
-
-    /// Drops notifications that piled up (e.g. during a stall) so the next wait sleeps.
-    pub fn drain(&self) {
-        let _ = self.listener.try_wait(|_| {});
     }
 }

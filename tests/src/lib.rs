@@ -245,22 +245,23 @@ pub fn shared_memory_of(run_id: &str) -> Vec<PathBuf> {
     ipc_types::link::run_files(run_id)
 }
 
+/// The arguments of `hil run --quiet` for `duration` seconds of run `run_id` writing to
+/// `out`, followed by `extra`.
+pub fn run_args(run_id: &str, out: &Path, duration: &str, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = ["run", "--quiet", "--duration", duration, "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.push(out.to_string_lossy().into_owned());
+    args.extend(["--run-id".to_string(), run_id.to_string()]);
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
 /// Starts `hil run --quiet` for `duration` seconds of run `run_id` writing to `out`.
 pub fn spawn_run(run_id: &str, out: &Path, duration: &str) -> Spawned {
-    let out = out.to_string_lossy().into_owned();
-    spawn(
-        "hil",
-        &[
-            "run",
-            "--quiet",
-            "--duration",
-            duration,
-            "--out",
-            &out,
-            "--run-id",
-            run_id,
-        ],
-    )
+    let args = run_args(run_id, out, duration, &[]);
+    spawn("hil", &args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
 /// Waits until the plant of run `run_id` is a running process (at most 30 s).

@@ -34,23 +34,16 @@ fn run_scenario_with_faults(
     duration: &str,
     faults: &[&str],
 ) -> Value {
-    let scenario = scenario.to_string_lossy().into_owned();
-    let out = dir.to_string_lossy().into_owned();
-    let mut args = vec![
-        "run",
-        "--quiet",
-        "--duration",
-        duration,
-        "--out",
-        &out,
-        "--run-id",
-        id,
-        "--scenario",
-        &scenario,
+    let mut extra = vec![
+        "--scenario".to_string(),
+        scenario.to_string_lossy().into_owned(),
     ];
     for f in faults {
-        args.extend(["--fault", f]);
+        extra.extend(["--fault".to_string(), f.to_string()]);
     }
+    let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
+    let args = run_args(id, dir, duration, &extra);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let output = hil(&args, LONG);
     assert_success(&output, &format!("hil {}", args.join(" ")));
     assert!(
@@ -272,6 +265,15 @@ fn twenty_sigkills_of_the_whole_run_then_a_clean_run_succeeds() {
         std::thread::sleep(Duration::from_millis(50 + 10 * round));
         kill_group(running.pgid);
         drop(running);
+        // The next round starts once this one's processes are gone, as a user would.
+        let start = std::time::Instant::now();
+        while !processes_mentioning(&id).is_empty() {
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "round {round}: killed processes linger"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
     let clean = TempDir::new("kill20clean");
     let s = run_with_faults(clean.path(), &id, "1", &[]);
