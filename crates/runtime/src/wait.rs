@@ -8,6 +8,7 @@ use crate::margin::{GUARD_NS, WakeMargin};
 use crate::termination;
 use anyhow::{Result, anyhow};
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::{FileDescriptorBased, Service};
 use std::cell::RefCell;
 
@@ -68,6 +69,79 @@ pub enum Waited<R> {
 /// apart when the thread runs) means the thread did not run: the host paused it.
 pub const STALL_NS: u64 = 50_000;
 
+/// How long after sending a sample its sender spins for the reply before it notifies
+/// the wake-up event anyway. A peer that answers in this time was awake and polling, so
+/// the notification (a `sendto` per listener, 1-3 us here, on the critical path of a
+/// loop whose busy-poll round trip is 2.5 us) is skipped; a sleeping peer is woken this
+/// much later than at once.
+pub const NOTIFY_AFTER_NS: u64 = 10_000;
+
+/// The wake-up a sender owes the peer its sample went to. The sender's next wait pays
+/// it [`NOTIFY_AFTER_NS`] after the send, before the wait sleeps and when the wait ends
+/// without the reply, or forgives it when the reply comes first: the reply proves the
+/// peer took the sample. So a peer is never left asleep on a sample it was not told of.
+pub struct OwedWake<S: Service> {
+    notifier: Notifier<S>,
+    /// 0: notify at the send (a sender that sleeps on events expects a sleeping peer).
+    after_ns: u64,
+    due_ns: Option<u64>,
+    /// Notifications sent and skipped (the reply came first).
+    pub sent: u64,
+    pub skipped: u64,
+}
+
+impl<S: Service> OwedWake<S> {
+    pub fn new(notifier: Notifier<S>, strategy: WaitStrategy) -> OwedWake<S> {
+        let after_ns = match strategy {
+            WaitStrategy::Event => 0,
+            WaitStrategy::Spin | WaitStrategy::Hybrid => NOTIFY_AFTER_NS,
+        };
+        OwedWake {
+            notifier,
+            after_ns,
+            due_ns: None,
+            sent: 0,
+            skipped: 0,
+        }
+    }
+
+    /// A sample was sent: the wake-up is owed from now.
+    pub fn owe(&mut self) {
+        // A wake-up still owed for an earlier sample is paid first: one per sample.
+        self.pay();
+        if self.after_ns == 0 {
+            self.notify();
+        } else {
+            self.due_ns = Some(now_ns() + self.after_ns);
+        }
+    }
+
+    /// Notifies now if a wake-up is owed.
+    pub fn pay(&mut self) {
+        if self.due_ns.take().is_some() {
+            self.notify();
+        }
+    }
+
+    fn pay_if_due(&mut self, now: u64) {
+        if self.due_ns.is_some_and(|due| now >= due) {
+            self.pay();
+        }
+    }
+
+    /// The reply came: the peer was awake.
+    fn forgive(&mut self) {
+        if self.due_ns.take().is_some() {
+            self.skipped += 1;
+        }
+    }
+
+    fn notify(&mut self) {
+        let _ = self.notifier.notify();
+        self.sent += 1;
+    }
+}
+
 /// Waits with a strategy; `listener` is the event paired with the awaited topic.
 pub struct Waiter<S: Service = crate::link::Ipc> {
     strategy: WaitStrategy,
@@ -124,6 +198,35 @@ where
         &self,
         expected_ns: Option<u64>,
         deadline_ns: Option<u64>,
+        poll: impl FnMut() -> Result<Option<R>>,
+    ) -> Result<Waited<R>> {
+        self.wait_owing(None, expected_ns, deadline_ns, poll)
+    }
+
+    /// [`Waiter::wait`] for the reply to a sample whose wake-up `owed` is still owed
+    /// (see [`OwedWake`]): paid when due, before any sleep and unless the reply came.
+    pub fn wait_owing<R>(
+        &self,
+        mut owed: Option<&mut OwedWake<S>>,
+        expected_ns: Option<u64>,
+        deadline_ns: Option<u64>,
+        poll: impl FnMut() -> Result<Option<R>>,
+    ) -> Result<Waited<R>> {
+        let waited = self.wait_inner(&mut owed, expected_ns, deadline_ns, poll);
+        if let Some(owed) = owed {
+            match &waited {
+                Ok(Waited::Ready(_)) => owed.forgive(),
+                _ => owed.pay(),
+            }
+        }
+        waited
+    }
+
+    fn wait_inner<R>(
+        &self,
+        owed: &mut Option<&mut OwedWake<S>>,
+        expected_ns: Option<u64>,
+        deadline_ns: Option<u64>,
         mut poll: impl FnMut() -> Result<Option<R>>,
     ) -> Result<Waited<R>> {
         if let Some(r) = poll()? {
@@ -146,6 +249,11 @@ where
                 let planned = expected
                     .saturating_sub(margin)
                     .min(deadline_ns.unwrap_or(u64::MAX));
+                if let Some(owed) = owed.as_deref_mut()
+                    && planned > now_ns()
+                {
+                    owed.pay();
+                }
                 if let Some(early) = self.sleep_on_event_until(planned, &mut poll)? {
                     if let Waited::Ready(_) = early {
                         // It came while we slept and woke us, about one event wake-up
@@ -163,7 +271,7 @@ where
                 expected.max(now) + self.spin_ns
             }
         };
-        let waited = self.spin_then_sleep(spin_until, deadline_ns, &mut poll)?;
+        let waited = self.spin_then_sleep(owed, spin_until, deadline_ns, &mut poll)?;
         if let (Waited::Ready(_), Some((expected, overslept))) = (&waited, woke) {
             // Awake since the sleep ended, the sample seen now: waking earlier than
             // `expected + overslept - now` before its due time would not have helped.
@@ -201,6 +309,7 @@ where
     /// deadline or termination.
     fn spin_then_sleep<R>(
         &self,
+        owed: &mut Option<&mut OwedWake<S>>,
         spin_until: u64,
         deadline_ns: Option<u64>,
         poll: &mut impl FnMut() -> Result<Option<R>>,
@@ -217,6 +326,9 @@ where
                 self.stall_ns.set(now - last);
             }
             last = now;
+            if let Some(owed) = owed.as_deref_mut() {
+                owed.pay_if_due(now);
+            }
             if deadline_ns.is_some_and(|d| now >= d) {
                 return Ok(Waited::TimedOut);
             }
@@ -231,6 +343,9 @@ where
             }
             if termination::requested() {
                 return Ok(Waited::Interrupted);
+            }
+            if let Some(owed) = owed.as_deref_mut() {
+                owed.pay();
             }
             // Sleep on the event, but wake at the deadline and at least every 50 ms to
             // notice termination or a dead peer.
@@ -270,6 +385,143 @@ where
                 Err(e) => return Err(anyhow!("reading the event failed: {e:?}")),
             }
         }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::{Delivery, Link, Local};
+    use crate::margin::{MarginMode, WakeMargin};
+    use ipc_types::messages::Process;
+    use ipc_types::services::Wake;
+
+    /// A sender owing `StateReady` wake-ups, waiting with `strategy`, and its peer's listener.
+    struct Sender {
+        owed: OwedWake<Local>,
+        waiter: Waiter<Local>,
+        peer: Listener<Local>,
+        _links: (Link<Local>, Link<Local>),
+    }
+
+    impl Sender {
+        fn new(name: &str, strategy: WaitStrategy) -> Result<Sender> {
+            let run = format!("t-owed-{name}-{}", std::process::id());
+            let me = Link::<Local>::open_as(&run, Process::Plant, Delivery::DropWhenFull)?;
+            let peer = Link::<Local>::open_as(&run, Process::Controller, Delivery::DropWhenFull)?;
+            Ok(Sender {
+                owed: OwedWake::new(me.notifier(Wake::StateReady)?, strategy),
+                waiter: Waiter::new(
+                    strategy,
+                    me.listener(Wake::TorqueReady)?,
+                    2_000_000,
+                    WakeMargin::new(MarginMode::Fixed, 0),
+                ),
+                peer: peer.listener(Wake::StateReady)?,
+                _links: (me, peer),
+            })
+        }
+
+        /// Notifications the peer has received since the last call.
+        fn peer_woken(&self) -> usize {
+            let mut n = 0;
+            self.peer
+                .try_wait(|_| n += 1)
+                .expect("reading the peer's events");
+            n
+        }
+
+        /// Waits for a reply that `poll` gives, owing the wake-up of the last send.
+        fn wait(
+            &mut self,
+            expected_ns: Option<u64>,
+            for_ns: u64,
+            poll: impl FnMut() -> Result<Option<()>>,
+        ) -> Result<Waited<()>> {
+            self.waiter.wait_owing(
+                Some(&mut self.owed),
+                expected_ns,
+                Some(now_ns() + for_ns),
+                poll,
+            )
+        }
+    }
+
+    #[test]
+    fn a_reply_before_the_grace_skips_the_notification() -> Result<()> {
+        let mut s = Sender::new("skip", WaitStrategy::Spin)?;
+        s.owed.owe();
+        assert!(matches!(
+            s.wait(None, 1_000_000_000, || Ok(Some(())))?,
+            Waited::Ready(())
+        ));
+        assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (0, 0, 1));
+        Ok(())
+    }
+
+    #[test]
+    fn a_reply_after_the_grace_was_paid_for_once() -> Result<()> {
+        let mut s = Sender::new("late", WaitStrategy::Spin)?;
+        s.owed.owe();
+        let start = now_ns();
+        let reply_at = start + 5 * NOTIFY_AFTER_NS;
+        let waited = s.wait(None, 1_000_000_000, || {
+            Ok((now_ns() >= reply_at).then_some(()))
+        })?;
+        assert!(matches!(waited, Waited::Ready(())));
+        assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (1, 1, 0));
+        Ok(())
+    }
+
+    #[test]
+    fn no_reply_pays_the_wake_up_even_when_the_wait_ends_before_it_is_due() -> Result<()> {
+        let mut s = Sender::new("timeout", WaitStrategy::Spin)?;
+        s.owed.owe();
+        // The wait gives up after 1 us, well before the wake-up is due.
+        assert!(matches!(
+            s.wait(None, 1_000, || Ok(None))?,
+            Waited::TimedOut
+        ));
+        assert_eq!((s.peer_woken(), s.owed.sent), (1, 1));
+        Ok(())
+    }
+
+    #[test]
+    fn a_wait_that_goes_to_sleep_pays_first() -> Result<()> {
+        // Hybrid, the reply expected 50 ms away: the waiter sleeps at once, so the
+        // wake-up cannot wait for its due time (a sleeping peer would never answer).
+        let mut s = Sender::new("sleep", WaitStrategy::Hybrid)?;
+        s.owed.owe();
+        let expected = now_ns() + 50_000_000;
+        let waited = s.wait(Some(expected), 1_000_000_000, || {
+            Ok((now_ns() >= expected).then_some(()))
+        })?;
+        // The reply came, yet the wake-up was paid: before the sleep, not forgiven after.
+        assert!(matches!(waited, Waited::Ready(())));
+        assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (1, 1, 0));
+        Ok(())
+    }
+
+    #[test]
+    fn a_sender_that_sleeps_on_events_notifies_at_the_send() -> Result<()> {
+        let mut s = Sender::new("event", WaitStrategy::Event)?;
+        s.owed.owe();
+        assert_eq!(s.peer_woken(), 1, "notified before any wait");
+        assert!(matches!(
+            s.wait(None, 1_000_000_000, || Ok(Some(())))?,
+            Waited::Ready(())
+        ));
+        assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (0, 1, 0));
+        Ok(())
+    }
+
+    #[test]
+    fn a_second_send_pays_what_the_first_still_owes() -> Result<()> {
+        let mut s = Sender::new("twice", WaitStrategy::Spin)?;
+        s.owed.owe();
+        s.owed.owe();
+        assert_eq!((s.peer_woken(), s.owed.sent), (1, 1));
         Ok(())
     }
 }

@@ -13,9 +13,8 @@ use crate::link::{self, Link, Pub, Sub, publish, receive};
 use crate::margin::{MarginMode, WakeMargin};
 use crate::namespace::PeerState;
 use crate::node::{Answer, Answered, Stale};
-use crate::wait::{WaitStrategy, Waited, Waiter};
+use crate::wait::{OwedWake, WaitStrategy, Waited, Waiter};
 use anyhow::{Result, anyhow, bail};
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use ipc_types::CONTRACT_VERSION;
@@ -142,7 +141,8 @@ pub struct IoxPlantPort<S: Service = link::Ipc> {
     events: Pub<Event, S>,
     torque: Sub<Torque, S>,
     control: Control<S>,
-    state_ready: Notifier<S>,
+    /// The controller's wake-up for the last state sent, until its torque comes.
+    state_ready: OwedWake<S>,
     torque_waiter: Waiter<S>,
     /// Controller ids seen in hellos and not yet handed to the node.
     hellos: Vec<u64>,
@@ -161,7 +161,7 @@ where
             events: link.publisher()?,
             torque: link.subscriber(PLANT_TORQUE_BUFFER)?,
             control: Control::open(link, Process::Plant, link::instance_id())?,
-            state_ready: link.notifier(Wake::StateReady)?,
+            state_ready: OwedWake::new(link.notifier(Wake::StateReady)?, wait.strategy),
             torque_waiter: wait.waiter(link, Wake::TorqueReady)?,
             hellos: Vec::new(),
             last_state: (0, 0.0),
@@ -272,7 +272,7 @@ where
     fn send_state(&mut self, state: State) -> Result<()> {
         self.last_state = (state.seq, state.t);
         self.state.send(state)?;
-        let _ = self.state_ready.notify();
+        self.state_ready.owe();
         Ok(())
     }
 
@@ -283,21 +283,23 @@ where
         stale: &mut Stale,
     ) -> Result<Waited<Answer>> {
         let torque = &self.torque;
-        self.torque_waiter.wait(None, Some(until_ns), || {
-            while let Some(torque) = receive(torque)? {
-                let answer = Answer {
-                    torque,
-                    seen_ns: now_ns(),
-                };
-                if torque.answers == seq {
-                    return Ok(Some(answer));
+        let owed = Some(&mut self.state_ready);
+        self.torque_waiter
+            .wait_owing(owed, None, Some(until_ns), || {
+                while let Some(torque) = receive(torque)? {
+                    let answer = Answer {
+                        torque,
+                        seen_ns: now_ns(),
+                    };
+                    if torque.answers == seq {
+                        return Ok(Some(answer));
+                    }
+                    if torque.answers < seq {
+                        stale.drop_one(answer);
+                    }
                 }
-                if torque.answers < seq {
-                    stale.drop_one(answer);
-                }
-            }
-            Ok(None)
-        })
+                Ok(None)
+            })
     }
 
     fn take_stall_ns(&mut self) -> u64 {
@@ -332,7 +334,8 @@ pub struct IoxControllerPort<S: Service = link::Ipc> {
     telemetry: Pub<Telemetry, S>,
     events: Pub<Event, S>,
     pub control: Control<S>,
-    torque_ready: Notifier<S>,
+    /// The plant's wake-up for the last torque sent, until the next state comes.
+    torque_ready: OwedWake<S>,
     state_waiter: Waiter<S>,
 }
 
@@ -349,7 +352,7 @@ where
             telemetry: link.publisher()?,
             events: link.publisher()?,
             control: Control::open(link, Process::Controller, instance_id)?,
-            torque_ready: link.notifier(Wake::TorqueReady)?,
+            torque_ready: OwedWake::new(link.notifier(Wake::TorqueReady)?, wait.strategy),
             state_waiter: wait.waiter(link, Wake::StateReady)?,
         };
         port.control.say(AnnounceKind::Hello, 0)?;
@@ -386,9 +389,11 @@ where
         until_ns: u64,
     ) -> Result<Waited<(State, u64)>> {
         let states = &self.states;
-        self.state_waiter.wait(expected_ns, Some(until_ns), || {
-            Ok(receive(states)?.map(|state| (state, now_ns())))
-        })
+        let owed = Some(&mut self.torque_ready);
+        self.state_waiter
+            .wait_owing(owed, expected_ns, Some(until_ns), || {
+                Ok(receive(states)?.map(|state| (state, now_ns())))
+            })
     }
 
     fn send_answer(&mut self, answered: &mut Answered) -> Result<()> {
@@ -397,7 +402,7 @@ where
         }
         stamp(answered, now_ns());
         self.torque.send(answered.torque)?;
-        let _ = self.torque_ready.notify();
+        self.torque_ready.owe();
         publish(&self.telemetry, answered.telemetry)
     }
 }
