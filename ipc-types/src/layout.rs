@@ -159,6 +159,9 @@ impl Wire for Joints {
 impl Wire for CycleStamps {
     const TYPE: &'static str = "CycleStamps";
 }
+impl Wire for State {
+    const TYPE: &'static str = "State";
+}
 
 /// A field of `T` at `offset`; `probe` only names the field, for its type.
 fn field<T, F: Wire>(name: &'static str, offset: usize, _probe: fn(&T) -> &F) -> FieldLayout {
@@ -234,6 +237,7 @@ pub fn contract() -> Contract {
         }),
         layout!(Truth, Some(type_name::<Truth>()), {
             seq, stamp_ns, t, dof, flags, latency_ns, stamps, qdd, disturbance, applied_u,
+            state,
         }),
         layout!(Telemetry, Some(type_name::<Telemetry>()), {
             seq, stamp_ns, t, count, controller_id, dof, _reserved, qd, e1, dhat, xhat,

@@ -64,6 +64,10 @@ pub struct Truth {
     pub disturbance: Joints,
     /// Torque the plant applied this cycle (accepted, held or zero when braked).
     pub applied_u: Joints,
+    /// The state sent this cycle, as the controller received it: the monitor records it
+    /// from here rather than subscribing to `state` (one subscriber less for the plant
+    /// to deliver to, and one receive less per cycle for the monitor).
+    pub state: State,
 }
 
 /// When each step of a cycle happened (`CLOCK_MONOTONIC` ns; 0 for a step that did not

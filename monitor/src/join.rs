@@ -1,6 +1,7 @@
 //! Joins the plant's state and truth with the controller's telemetry into one
 //! [`CycleRecord`] per cycle, in cycle order, and counts samples lost on the way
-//! (gaps in each stream's sequence numbers).
+//! (gaps in each stream's sequence numbers; states come inside the truths, so a lost
+//! truth is a lost state too and counts once).
 //!
 //! A cycle whose telemetry never comes (the controller was stalled or dead) is still
 //! recorded once the plant is `lag` cycles further, with `e1` computed from the
@@ -54,7 +55,6 @@ pub struct Joiner {
     /// (`u64::MAX`: wait until `flush`, as lockstep must).
     lag: u64,
     newest_truth: Option<u64>,
-    states: GapCounter,
     truths: GapCounter,
     telemetry: GapCounter,
     telemetry_source: Option<u64>,
@@ -76,7 +76,6 @@ impl Joiner {
             next: None,
             lag,
             newest_truth: None,
-            states: GapCounter::default(),
             truths: GapCounter::default(),
             telemetry: GapCounter::default(),
             telemetry_source: None,
@@ -91,16 +90,16 @@ impl Joiner {
         }
         let slot = &mut self.ring[seq as usize % RING];
         if slot.seq != seq {
-            *slot = Slot {
-                seq,
-                ..Slot::default()
-            };
+            // Field by field: writing `None` sets a tag, a whole default slot is 1 KiB.
+            slot.seq = seq;
+            slot.state = None;
+            slot.truth = None;
+            slot.telemetry = None;
         }
         Some(slot)
     }
 
     pub fn on_state(&mut self, s: &State) {
-        self.states.see(s.seq);
         self.next.get_or_insert(s.seq);
         if let Some(slot) = self.slot(s.seq) {
             slot.state = Some(*s);
@@ -129,7 +128,7 @@ impl Joiner {
 
     /// Samples lost in transport so far (gaps in any stream).
     pub fn lost(&self) -> u64 {
-        self.states.lost + self.truths.lost + self.telemetry.lost
+        self.truths.lost + self.telemetry.lost
     }
 
     /// Telemetry samples lost in transport so far.
@@ -309,8 +308,9 @@ mod tests {
         for (k, count) in [(0, 0), (1, 1), (5, 5)] {
             j.on_telemetry(&telemetry(k, count));
         }
-        // state: 2 missing, truth: 1 missing, telemetry: 3 missing.
-        assert_eq!(j.lost(), 6);
+        // truth: 1 missing, telemetry: 3 missing; the states travel in the truths, so
+        // their gaps are not counted again.
+        assert_eq!(j.lost(), 4);
         let mut got = Vec::new();
         j.emit(true, |r, full| got.push((r.cycle, full)));
         assert_eq!(got, vec![(0, true), (1, true), (5, true)]);

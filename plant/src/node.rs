@@ -196,6 +196,7 @@ impl<P: FaultPolicy> PlantNode<P> {
             realtime,
             stopped: self.stopped.map(str::to_string),
             events: self.log.clone(),
+            wake_ups: Default::default(),
         }
     }
 }
@@ -244,6 +245,8 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
     fn finish(&mut self, input: &CycleInput) -> Closed<'_> {
         self.n_raised = 0;
         let k = input.k;
+        // Nothing moved since the state was sent: this is that state, for the truth.
+        let sent = self.state(k, input.sent_ns);
         let t = self.time_of(k);
         let mut flags = 0u32;
         let stale = input.stale.count;
@@ -363,6 +366,7 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
             qdd: self.plant.acceleration(t, &shown),
             disturbance: self.plant.disturbance(t),
             applied_u: shown,
+            state: sent,
         };
         let before = (*self.plant.q(), *self.plant.dq());
         integrate(&mut self.plant, t, &period);

@@ -8,7 +8,7 @@ it, before any port is opened. `type_name()` is the name iceoryx2 matches ports 
 import ctypes
 
 #: The contract version these mirrors were written for.
-CONTRACT_VERSION = 3
+CONTRACT_VERSION = 4
 #: Joint lanes of every joint vector (unused lanes are zero).
 MAX_DOF = 7
 
@@ -78,6 +78,7 @@ class Truth(_Payload):
         ("qdd", Joints),
         ("disturbance", Joints),
         ("applied_u", Joints),
+        ("state", State),
     ]
 
 

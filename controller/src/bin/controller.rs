@@ -14,6 +14,7 @@ use runtime::namespace::PeerState;
 use runtime::reports::ControllerStats;
 use runtime::schedule::serve::{Serve, ServeEnd, Supervision};
 use runtime::transport::iceoryx::{IoxControllerPort, WaitConfig};
+use runtime::wait::WaitStrategy;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -46,7 +47,7 @@ fn run(args: ControllerArgs) -> Result<()> {
     let instance_id = link::instance_id();
     let wait = WaitConfig {
         strategy: args.looping.wait,
-        spin_ns: args.state_spin_us * 1000,
+        spin_ns: args.run.mode.hybrid_spin_ns(args.state_spin_us * 1000),
         wake_early_ns: args.wake_early_us * 1000,
         margin: args.looping.margin,
     };
@@ -86,6 +87,10 @@ fn run(args: ControllerArgs) -> Result<()> {
             end: end.clone(),
             cpu_share: (process_cpu_ns() - cpu0) as f64 / wall.max(1.0),
             wall_s: wall / 1e9,
+            wake_ups: port.wake_ups(),
+            wake_early_us: (args.looping.wait == WaitStrategy::Hybrid
+                && args.run.mode == Mode::Realtime)
+                .then(|| port.wake_early_ns() as f64 / 1e3),
         }
         .write(dir)?;
     }

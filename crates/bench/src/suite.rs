@@ -192,6 +192,11 @@ impl Beside<'_> {
     }
 }
 
+/// Cycles of the three-process lockstep row at least: enough that the monitor's queues
+/// (16 384 samples) hold a negligible share of the run. A 40 000-cycle run measured the
+/// loop partly without its monitor, which drained the rest after the loop had ended.
+const LOCKSTEP_CYCLES: f64 = 400_000.0;
+
 /// Runs everything and writes `bench.json`, `bench.md` and `latency.png` to `opts.out`.
 pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let out = run_dir::prepare_out_dir(&opts.out)?;
@@ -211,7 +216,12 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let scenario = runner::experiment::load_scenario(&opts.scenario, Default::default())?;
     let three = process_run(opts, &out, "lockstep", |e| {
         e.mode = RunMode::Lockstep;
-        e.overrides.duration = None;
+        e.overrides.duration = Some(
+            scenario
+                .run
+                .duration_s
+                .max(LOCKSTEP_CYCLES / scenario.run.rate_hz),
+        );
     })?;
     let lockstep_spec = LoopSpec {
         rate_hz: scenario.run.rate_hz,

@@ -51,6 +51,10 @@ impl Tap for Cycles {
             latency_ns: 0,
             stamps: Default::default(),
             flags: t.flags & !cycle_flags::HOST_STALL,
+            state: State {
+                stamp_ns: 0,
+                ..t.state
+            },
             ..*t
         });
     }

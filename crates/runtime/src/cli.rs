@@ -37,7 +37,22 @@ impl Mode {
             Mode::Realtime => crate::link::Delivery::DropWhenFull,
         }
     }
+
+    /// The hybrid wait's spin past the start of a wait: as configured in real time; in
+    /// lockstep at least [`LOCKSTEP_SPIN_NS`].
+    pub fn hybrid_spin_ns(self, configured_ns: u64) -> u64 {
+        match self {
+            Mode::Lockstep => configured_ns.max(LOCKSTEP_SPIN_NS),
+            Mode::Realtime => configured_ns,
+        }
+    }
 }
+
+/// In lockstep the answer is due at once, so a hybrid wait spins this long before it
+/// sleeps: long enough to ride out the monitor taking the waiter's core (it drains about
+/// a millisecond of cycles at a time; a sleep there costs a kernel wake-up, 20 us, per
+/// cycle that follows it), short enough that a slow or stalled peer lets it sleep.
+pub const LOCKSTEP_SPIN_NS: u64 = 2_000_000;
 
 /// Which run to join and how it is paced.
 #[derive(Debug, Clone, PartialEq, Args, Serialize)]
@@ -113,7 +128,8 @@ pub struct PlantArgs {
     /// `--margin adaptive`, the most it spins).
     #[arg(long, default_value_t = 60)]
     pub tick_spin_us: u64,
-    /// How long to spin for the torque after publishing a state before sleeping (us).
+    /// How long to spin for the torque after publishing a state before sleeping (us; in
+    /// lockstep at least 2000).
     #[arg(long, default_value_t = 50)]
     pub torque_spin_us: u64,
     /// Lockstep: every torque acts this far into its period (a deterministic latency
@@ -159,7 +175,8 @@ pub struct ControllerArgs {
     /// `--margin adaptive`, the most it wakes early).
     #[arg(long, default_value_t = 100)]
     pub wake_early_us: u64,
-    /// Hybrid wait: spin this long past the due time before sleeping on the event (us).
+    /// Hybrid wait: spin this long past the due time before sleeping on the event (us; in
+    /// lockstep at least 2000).
     #[arg(long, default_value_t = 150)]
     pub state_spin_us: u64,
 }

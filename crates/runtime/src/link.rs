@@ -247,6 +247,24 @@ pub fn receive<T: Message, S: Service>(subscriber: &Sub<T, S>) -> Result<Option<
     }
 }
 
+/// Hands the next message to `take` where it lies in shared memory, if there is one
+/// (`false` when there was none): a watcher that keeps only parts of a message saves
+/// the copy [`receive`] makes.
+#[inline]
+pub fn receive_with<T: Message, S: Service>(
+    subscriber: &Sub<T, S>,
+    take: impl FnOnce(&T),
+) -> Result<bool> {
+    match subscriber.receive() {
+        Ok(Some(sample)) => {
+            take(sample.payload());
+            Ok(true)
+        }
+        Ok(None) => Ok(false),
+        Err(e) => Err(anyhow!("cannot receive {}: {e:?}", T::TOPIC.as_str())),
+    }
+}
+
 /// An announcement from this process.
 pub fn announce(process: Process, kind: AnnounceKind, instance_id: u64, cycles: u64) -> Announce {
     Announce {

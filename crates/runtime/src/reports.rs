@@ -34,6 +34,17 @@ pub struct PlantTiming {
     pub stopped: Option<String>,
     /// The plant's safety events (at most [`PlantTiming::MAX_EVENTS`]).
     pub events: Vec<EventRecord>,
+    /// The controller's wake-ups after each state (see [`WakeUps`]).
+    #[serde(default)]
+    pub wake_ups: WakeUps,
+}
+
+/// The wake-up events a process owed its peer, one per sample sent: how many it sent,
+/// and how many it skipped because the reply came first (the peer was awake).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WakeUps {
+    pub sent: u64,
+    pub skipped: u64,
 }
 
 /// How a run ended when it ended braked: the plant's brake was engaged at its end, or
@@ -117,6 +128,12 @@ pub struct ControllerStats {
     pub end: String,
     pub cpu_share: f64,
     pub wall_s: f64,
+    /// The plant's wake-ups after each torque (see [`WakeUps`]).
+    #[serde(default)]
+    pub wake_ups: WakeUps,
+    /// The hybrid wait's early wake-up margin at the end (us), as it adapted.
+    #[serde(default)]
+    pub wake_early_us: Option<f64>,
 }
 
 impl ControllerStats {

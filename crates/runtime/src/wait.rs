@@ -85,9 +85,8 @@ pub struct OwedWake<S: Service> {
     /// 0: notify at the send (a sender that sleeps on events expects a sleeping peer).
     after_ns: u64,
     due_ns: Option<u64>,
-    /// Notifications sent and skipped (the reply came first).
-    pub sent: u64,
-    pub skipped: u64,
+    sent: u64,
+    skipped: u64,
 }
 
 impl<S: Service> OwedWake<S> {
@@ -126,6 +125,14 @@ impl<S: Service> OwedWake<S> {
     fn pay_if_due(&mut self, now: u64) {
         if self.due_ns.is_some_and(|due| now >= due) {
             self.pay();
+        }
+    }
+
+    /// Wake-ups sent and skipped so far.
+    pub fn counts(&self) -> crate::reports::WakeUps {
+        crate::reports::WakeUps {
+            sent: self.sent,
+            skipped: self.skipped,
         }
     }
 

@@ -34,7 +34,7 @@ fn run(args: PlantArgs) -> Result<()> {
     }
     let wait = WaitConfig {
         strategy: args.looping.wait,
-        spin_ns: args.torque_spin_us * 1000,
+        spin_ns: args.run.mode.hybrid_spin_ns(args.torque_spin_us * 1000),
         wake_early_ns: 0,
         margin: args.looping.margin,
     };
@@ -68,8 +68,9 @@ fn run(args: PlantArgs) -> Result<()> {
     // The report is on disk before the run's end is announced, so the monitor can merge it.
     if let Some(dir) = &args.run.out {
         let cpu_share = (process_cpu_ns() - cpu0) as f64 / wall_ns as f64;
-        node.report(args.run.mode, realtime, cpu_share, wall_ns as f64 * 1e-9)
-            .write(dir)?;
+        let mut report = node.report(args.run.mode, realtime, cpu_share, wall_ns as f64 * 1e-9);
+        report.wake_ups = port.wake_ups();
+        report.write(dir)?;
     }
     let mut peers = vec![Process::Controller];
     if args.expect_monitor {

@@ -9,7 +9,7 @@
 
 use super::{ControllerPort, PlantPort, stamp};
 use crate::clock::now_ns;
-use crate::link::{self, Link, Pub, Sub, publish, receive};
+use crate::link::{self, Link, Pub, Sub, publish, receive, receive_with};
 use crate::margin::{MarginMode, WakeMargin};
 use crate::namespace::PeerState;
 use crate::node::{Answer, Answered, Stale};
@@ -168,6 +168,11 @@ where
         })
     }
 
+    /// The controller's wake-ups owed after each state, sent and skipped.
+    pub fn wake_ups(&self) -> crate::reports::WakeUps {
+        self.state_ready.counts()
+    }
+
     fn read_control(&mut self) -> Result<Vec<Announce>> {
         let mut seen = Vec::new();
         while let Some(a) = self.control.next()? {
@@ -214,7 +219,7 @@ where
         self.control.say(AnnounceKind::Hello, 0)?;
         link.wait_until("the controller", timeout, || {
             self.read_control()?;
-            Ok(link.publishers_of::<Torque>()? >= 1 && link.subscribers_of::<State>()? > monitors)
+            Ok(link.publishers_of::<Torque>()? >= 1 && link.subscribers_of::<State>()? >= 1)
         })?;
         if monitors > 0 {
             link.wait_until("the monitor", timeout, || {
@@ -363,6 +368,16 @@ where
         publish(&self.events, event)
     }
 
+    /// The plant's wake-ups owed after each torque, sent and skipped.
+    pub fn wake_ups(&self) -> crate::reports::WakeUps {
+        self.torque_ready.counts()
+    }
+
+    /// The hybrid wait's early wake-up margin now (ns).
+    pub fn wake_early_ns(&self) -> u64 {
+        self.state_waiter.margin_ns()
+    }
+
     /// Whether the plant announced the end of the run since the last call.
     pub fn run_ended(&self) -> Result<bool> {
         let mut ended = false;
@@ -412,10 +427,9 @@ pub fn alive(link: &Link, process: Process) -> Result<bool> {
     Ok(matches!(link.peer(process)?, PeerState::Alive(_)))
 }
 
-/// A watcher's ports: every stream of the run, subscribed with deep buffers (the
-/// monitor, or a live view), and its own announcements.
+/// The monitor's ports: every stream of the run but `state` (each `Truth` carries its
+/// cycle's state), subscribed with deep buffers, and its own announcements.
 pub struct IoxTapPort<S: Service = link::Ipc> {
-    states: Sub<State, S>,
     torques: Sub<Torque, S>,
     truths: Sub<Truth, S>,
     telemetry: Sub<Telemetry, S>,
@@ -426,15 +440,14 @@ pub struct IoxTapPort<S: Service = link::Ipc> {
 /// What one drain of the streams saw.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub struct Drained {
-    /// States or truths arrived: the plant is alive and running.
+    /// Truths arrived: the plant is alive and running.
     pub plant_data: bool,
 }
 
 impl<S: Service> IoxTapPort<S> {
-    /// Subscribes to every stream as `process` (the monitor, or a viewer).
+    /// Subscribes to the streams as `process` (the monitor).
     pub fn open(link: &Link<S>, process: Process, buffer: usize) -> Result<Self> {
         let port = IoxTapPort {
-            states: link.subscriber(buffer)?,
             torques: link.subscriber(buffer)?,
             truths: link.subscriber(buffer)?,
             telemetry: link.subscriber(buffer)?,
@@ -444,31 +457,24 @@ impl<S: Service> IoxTapPort<S> {
         Ok(port)
     }
 
-    /// Hands every queued sample to `tap` (in data-path order: states, torques, truths,
-    /// telemetry, events) and every announcement to `announced`.
+    /// Hands every queued sample to `tap` (in data-path order: torques, truths with their
+    /// states, telemetry, events) and every announcement to `announced`.
     pub fn drain(
         &self,
         tap: &mut impl super::Tap,
         mut announced: impl FnMut(&Announce),
     ) -> Result<Drained> {
         let mut drained = Drained::default();
-        while let Some(s) = receive(&self.states)? {
-            tap.state(&s);
+        // By reference: the tap copies what it keeps, once.
+        while receive_with(&self.torques, |t| tap.torque(t))? {}
+        while receive_with(&self.truths, |t| {
+            tap.state(&t.state);
+            tap.truth(t)
+        })? {
             drained.plant_data = true;
         }
-        while let Some(t) = receive(&self.torques)? {
-            tap.torque(&t);
-        }
-        while let Some(t) = receive(&self.truths)? {
-            tap.truth(&t);
-            drained.plant_data = true;
-        }
-        while let Some(m) = receive(&self.telemetry)? {
-            tap.telemetry(&m);
-        }
-        while let Some(e) = receive(&self.events)? {
-            tap.event(&e);
-        }
+        while receive_with(&self.telemetry, |m| tap.telemetry(m))? {}
+        while receive_with(&self.events, |e| tap.event(e))? {}
         while let Some(a) = self.control.next()? {
             announced(&a);
         }
