@@ -112,6 +112,16 @@ impl Controller {
         }
     }
 
+    /// Computes the torque for a state one period after `t` at `q`, `dq` (a guess of the
+    /// next state) and throws it away: nothing changes, but the law's code and the
+    /// model's data are in the caches when the real state comes.
+    pub fn warm(&self, t: f64, q: &Joints, dq: &Joints) {
+        let (qd, dqd, qdd_d) = self.reference.at(t + self.period);
+        let dhat = self.observer.estimate();
+        let law = tracking_law(&self.law, &self.nominal, q, dq, (&qd, &dqd, &qdd_d), dhat);
+        std::hint::black_box(self.nominal.b0_mul(q, &law.u));
+    }
+
     /// The observer's estimate `dhat` for the next sample.
     pub fn observer_estimate(&self) -> &Joints {
         self.observer.estimate()

@@ -20,6 +20,8 @@ pub struct ControllerNode {
     instance_id: u64,
     answered: u64,
     last_seq: Option<u64>,
+    /// The last state answered: what [`ControllerCycle::warm`] rehearses the next from.
+    last_state: Option<State>,
 }
 
 impl ControllerNode {
@@ -29,6 +31,7 @@ impl ControllerNode {
             instance_id,
             answered: 0,
             last_seq: None,
+            last_state: None,
         }
     }
 
@@ -86,7 +89,14 @@ impl ControllerCycle for ControllerNode {
             },
         };
         self.answered += 1;
+        self.last_state = Some(*state);
         answered
+    }
+
+    fn warm(&self) {
+        if let Some(last) = &self.last_state {
+            self.controller.warm(last.t, &last.q, &last.dq);
+        }
     }
 }
 
@@ -148,6 +158,25 @@ mod tests {
         let offset = max_diff(&wound, &clean);
         println!("smdob wind-up offset at the re-arm: {offset:.2} N m");
         assert!(offset > 0.1, "no wind-up to compare with: {offset}");
+    }
+
+    /// Warming between states changes nothing: every controller answers the same states
+    /// with the same torques and telemetry, bit for bit, warmed or not.
+    #[test]
+    fn warming_between_states_changes_no_answer() {
+        for name in crate::registry::names() {
+            let (mut plain, mut warmed) = (node(name), node(name));
+            warmed.warm(); // before any state: nothing to rehearse
+            for k in 0..300 {
+                let t = k as f64 * 1e-3;
+                let s = state(k, &[0.3 * t.sin(), 0.1 + t], &[0.3 * t.cos(), 1.0], false);
+                warmed.warm();
+                warmed.warm();
+                let (a, b) = (plain.answer(&s, k), warmed.answer(&s, k));
+                assert_eq!(a.torque, b.torque, "{name}: torque of state {k}");
+                assert_eq!(a.telemetry, b.telemetry, "{name}: telemetry of state {k}");
+            }
+        }
     }
 
     /// A gap in the states keeps the disturbance estimate and re-synchronises the

@@ -290,8 +290,13 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
             Arrival::OnTime { .. } => {
                 self.timing.on_time(latency_ns);
                 if let Some(a) = accepted {
-                    self.timing
-                        .round_trip(a.seen_ns.saturating_sub(input.sent_ns));
+                    let t = &a.torque;
+                    self.timing.round_trip_with_hops(
+                        input.sent_ns,
+                        t.received_ns,
+                        t.stamp_ns,
+                        a.seen_ns,
+                    );
                 }
                 if misses_before > 0 {
                     self.raise(EventKind::DeadlineRecovered, k, t, misses_before);

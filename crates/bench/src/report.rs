@@ -59,6 +59,8 @@ pub struct ProcessRun {
     /// State sent -> torque sent (what the physics sees: the split instant), p50 / p99.
     pub send_to_send_p50_us: f64,
     pub send_to_send_p99_us: f64,
+    /// The round trip's parts (state hop, the controller's answer, torque hop).
+    pub hops_us: Option<runtime::timing::HopsUs>,
     pub misses: u64,
     pub max_consecutive_misses: u64,
     pub cycles: u64,
@@ -109,6 +111,7 @@ impl ProcessRun {
             max_us: at(|l| l.max),
             send_to_send_p50_us: send(|l| l.p50),
             send_to_send_p99_us: send(|l| l.p99),
+            hops_us: plant.counters.hops_us,
             misses: plant.counters.deadline_misses,
             max_consecutive_misses: plant.counters.max_consecutive_misses,
             cycles: plant.cycles,
@@ -538,6 +541,21 @@ impl BenchReport {
                 t.plant_cpu_share * 100.0,
                 t.controller_cpu_share * 100.0
             );
+        }
+        md += "\n## The round trip by hop, p50 / p99 (us): state sent -> received by the \
+               controller, -> torque sent, -> seen by the plant\n\n\
+               | run | state hop | answer | torque hop |\n|---|---:|---:|---:|\n";
+        for r in self.realtime.iter().chain(&self.variants) {
+            if let Some(h) = &r.hops_us {
+                let pair = |l: &runtime::timing::LatencyUs| format!("{} / {}", f(l.p50), f(l.p99));
+                md += &format!(
+                    "| hil {} | {} | {} | {} |\n",
+                    r.name,
+                    pair(&h.state_hop),
+                    pair(&h.answer),
+                    pair(&h.torque_hop)
+                );
+            }
         }
         md += &self.host_markdown();
         let l = &self.lockstep;

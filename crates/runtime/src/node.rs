@@ -94,4 +94,8 @@ pub struct Answered {
 pub trait ControllerCycle {
     /// Answers `state`, which the port received at `received_ns`.
     fn answer(&mut self, state: &State, received_ns: u64) -> Answered;
+    /// Computes what the next answer will need and changes nothing: called when a
+    /// hybrid wait stops sleeping shortly before a state is due, it brings the answer's
+    /// code and data back into the caches an idle millisecond evicted them from.
+    fn warm(&self) {}
 }

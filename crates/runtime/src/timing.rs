@@ -87,13 +87,28 @@ pub struct TimingCounters {
     /// to set beside a ping-pong round trip.
     #[serde(default)]
     pub round_trip_us: Option<LatencyUs>,
+    /// The round trip's three parts, per on-time cycle.
+    #[serde(default)]
+    pub hops_us: Option<HopsUs>,
     pub misses_by_cause: MissCauses,
+}
+
+/// The parts of a round trip, from the cycle's stamps: state sent -> received by the
+/// controller, received -> torque sent (the controller's answer), torque sent -> seen
+/// by the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HopsUs {
+    pub state_hop: LatencyUs,
+    pub answer: LatencyUs,
+    pub torque_hop: LatencyUs,
 }
 
 /// Streaming accumulator of [`TimingCounters`].
 pub struct CycleTiming {
     histogram: Histogram<u64>,
     round_trips: Histogram<u64>,
+    /// State hop, answer, torque hop.
+    hops: [Histogram<u64>; 3],
     counters: TimingCounters,
     current_miss_run: u64,
 }
@@ -112,6 +127,7 @@ impl CycleTiming {
         CycleTiming {
             histogram: histogram(),
             round_trips: histogram(),
+            hops: [histogram(), histogram(), histogram()],
             counters: TimingCounters::default(),
             current_miss_run: 0,
         }
@@ -128,6 +144,21 @@ impl CycleTiming {
     /// The round trip of an on-time cycle: its torque was seen `ns` after the state was sent.
     pub fn round_trip(&mut self, ns: u64) {
         self.round_trips.saturating_record(ns.max(1));
+    }
+
+    /// [`CycleTiming::round_trip`] from the cycle's stamps (ns), with its hops: state
+    /// sent, received by the controller, torque sent, torque seen.
+    pub fn round_trip_with_hops(&mut self, sent: u64, received: u64, torque_sent: u64, seen: u64) {
+        self.round_trip(seen.saturating_sub(sent));
+        // The controller's stamps come from its own reading of the same clock.
+        let parts = [
+            received.saturating_sub(sent),
+            torque_sent.saturating_sub(received),
+            seen.saturating_sub(torque_sent),
+        ];
+        for (h, ns) in self.hops.iter_mut().zip(parts) {
+            h.saturating_record(ns.max(1));
+        }
     }
 
     /// A cycle with no valid torque before its deadline.
@@ -185,6 +216,12 @@ impl CycleTiming {
         let mut counters = self.counters.clone();
         counters.latency_us = percentiles(&self.histogram);
         counters.round_trip_us = percentiles(&self.round_trips);
+        let [state_hop, answer, torque_hop] = &self.hops;
+        counters.hops_us = percentiles(state_hop).map(|state_hop| HopsUs {
+            state_hop,
+            answer: percentiles(answer).expect("recorded with the state hop"),
+            torque_hop: percentiles(torque_hop).expect("recorded with the state hop"),
+        });
         counters
     }
 
@@ -252,5 +289,20 @@ mod tests {
         assert!(l.p50 <= l.p99 && l.p99 <= l.p999 && l.p999 <= l.max);
         assert!((l.p50 - 500.0).abs() < 5.0, "p50 {}", l.p50);
         assert!((l.max - 1000.0).abs() < 2.0, "max {}", l.max);
+        assert!(c.hops_us.is_none(), "no round trip recorded");
+    }
+
+    #[test]
+    fn a_round_trip_is_split_into_its_hops() {
+        let mut t = CycleTiming::new();
+        // 2 us to the controller, 1 us to answer, 3 us back.
+        t.round_trip_with_hops(10_000, 12_000, 13_000, 16_000);
+        let c = t.counters();
+        let near = |v: f64, want: f64| (v - want).abs() < 0.01 * want;
+        assert!(near(c.round_trip_us.unwrap().p50, 6.0));
+        let hops = c.hops_us.unwrap();
+        assert!(near(hops.state_hop.p50, 2.0), "{hops:?}");
+        assert!(near(hops.answer.p50, 1.0), "{hops:?}");
+        assert!(near(hops.torque_hop.p50, 3.0), "{hops:?}");
     }
 }

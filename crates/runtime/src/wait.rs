@@ -207,19 +207,21 @@ where
         deadline_ns: Option<u64>,
         poll: impl FnMut() -> Result<Option<R>>,
     ) -> Result<Waited<R>> {
-        self.wait_owing(None, expected_ns, deadline_ns, poll)
+        self.wait_owing(None, None, expected_ns, deadline_ns, poll)
     }
 
     /// [`Waiter::wait`] for the reply to a sample whose wake-up `owed` is still owed
     /// (see [`OwedWake`]): paid when due, before any sleep and unless the reply came.
+    /// `warm` runs once when a hybrid sleep ends before the expected arrival.
     pub fn wait_owing<R>(
         &self,
         mut owed: Option<&mut OwedWake<S>>,
+        warm: Option<&mut dyn FnMut()>,
         expected_ns: Option<u64>,
         deadline_ns: Option<u64>,
         poll: impl FnMut() -> Result<Option<R>>,
     ) -> Result<Waited<R>> {
-        let waited = self.wait_inner(&mut owed, expected_ns, deadline_ns, poll);
+        let waited = self.wait_inner(&mut owed, warm, expected_ns, deadline_ns, poll);
         if let Some(owed) = owed {
             match &waited {
                 Ok(Waited::Ready(_)) => owed.forgive(),
@@ -232,6 +234,7 @@ where
     fn wait_inner<R>(
         &self,
         owed: &mut Option<&mut OwedWake<S>>,
+        warm: Option<&mut dyn FnMut()>,
         expected_ns: Option<u64>,
         deadline_ns: Option<u64>,
         mut poll: impl FnMut() -> Result<Option<R>>,
@@ -275,6 +278,11 @@ where
                 }
                 let now = now_ns();
                 woke = Some((expected, now.saturating_sub(planned)));
+                if let Some(warm) = warm
+                    && now < expected
+                {
+                    warm();
+                }
                 expected.max(now) + self.spin_ns
             }
         };
@@ -448,6 +456,7 @@ mod tests {
         ) -> Result<Waited<()>> {
             self.waiter.wait_owing(
                 Some(&mut self.owed),
+                None,
                 expected_ns,
                 Some(now_ns() + for_ns),
                 poll,
@@ -507,6 +516,43 @@ mod tests {
         // The reply came, yet the wake-up was paid: before the sleep, not forgiven after.
         assert!(matches!(waited, Waited::Ready(())));
         assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (1, 1, 0));
+        Ok(())
+    }
+
+    /// `warm` runs once when a hybrid sleep ends before the sample is due, and not when
+    /// the sample is already there or no sleep was planned.
+    #[test]
+    fn a_hybrid_wait_warms_once_when_its_sleep_ends_before_the_sample() -> Result<()> {
+        let s = Sender::new("warm", WaitStrategy::Hybrid)?;
+        // Waking 500 us before the sample is due.
+        let waiter = Waiter::new(
+            WaitStrategy::Hybrid,
+            s._links.0.listener(Wake::TorqueReady)?,
+            2_000_000,
+            WakeMargin::new(MarginMode::Fixed, 500_000),
+        );
+        let warmed = std::cell::Cell::new(0);
+        let mut warm = || warmed.set(warmed.get() + 1);
+        let due = now_ns() + 2_000_000;
+        let waited = waiter.wait_owing(
+            None,
+            Some(&mut warm),
+            Some(due),
+            Some(due + 100_000_000),
+            || Ok((now_ns() >= due + 1_000_000).then_some(())),
+        )?;
+        assert!(matches!(waited, Waited::Ready(())));
+        assert_eq!(warmed.get(), 1, "one warm-up after the sleep");
+        // The sample already waiting: no sleep, no warm-up.
+        let mut warm = || warmed.set(warmed.get() + 1);
+        waiter.wait_owing(
+            None,
+            Some(&mut warm),
+            Some(now_ns() + 2_000_000),
+            None,
+            || Ok(Some(())),
+        )?;
+        assert_eq!(warmed.get(), 1);
         Ok(())
     }
 

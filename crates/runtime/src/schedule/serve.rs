@@ -59,7 +59,7 @@ impl Serve {
         loop {
             port.prepare()?;
             let until_ns = now_ns() + self.check_every_ns;
-            match port.wait_state(expected_ns, until_ns)? {
+            match port.wait_state_warming(expected_ns, until_ns, &mut || controller.warm())? {
                 Waited::Ready((state, received_ns)) => {
                     let mut answer = controller.answer(&state, received_ns);
                     supervision.before_send();

@@ -290,7 +290,7 @@ where
         let torque = &self.torque;
         let owed = Some(&mut self.state_ready);
         self.torque_waiter
-            .wait_owing(owed, None, Some(until_ns), || {
+            .wait_owing(owed, None, None, Some(until_ns), || {
                 while let Some(torque) = receive(torque)? {
                     let answer = Answer {
                         torque,
@@ -403,10 +403,19 @@ where
         expected_ns: Option<u64>,
         until_ns: u64,
     ) -> Result<Waited<(State, u64)>> {
+        self.wait_state_warming(expected_ns, until_ns, &mut || {})
+    }
+
+    fn wait_state_warming(
+        &mut self,
+        expected_ns: Option<u64>,
+        until_ns: u64,
+        warm: &mut dyn FnMut(),
+    ) -> Result<Waited<(State, u64)>> {
         let states = &self.states;
         let owed = Some(&mut self.torque_ready);
         self.state_waiter
-            .wait_owing(owed, expected_ns, Some(until_ns), || {
+            .wait_owing(owed, Some(warm), expected_ns, Some(until_ns), || {
                 Ok(receive(states)?.map(|state| (state, now_ns())))
             })
     }

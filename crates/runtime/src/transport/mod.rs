@@ -66,6 +66,16 @@ pub trait ControllerPort {
         expected_ns: Option<u64>,
         until_ns: u64,
     ) -> Result<Waited<(State, u64)>>;
+    /// [`ControllerPort::wait_state`], calling `warm` once if the wait stops sleeping
+    /// before the state is due (see [`crate::node::ControllerCycle::warm`]).
+    fn wait_state_warming(
+        &mut self,
+        expected_ns: Option<u64>,
+        until_ns: u64,
+        _warm: &mut dyn FnMut(),
+    ) -> Result<Waited<(State, u64)>> {
+        self.wait_state(expected_ns, until_ns)
+    }
     /// Stamps and sends an answer (the torque first: it is on the critical path).
     fn send_answer(&mut self, answered: &mut Answered) -> Result<()>;
 }
