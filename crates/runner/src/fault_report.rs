@@ -37,9 +37,25 @@ pub fn read_events(dir: &Path) -> Vec<EventRecord> {
 
 /// Which events answer a fault, and who may raise them.
 #[derive(Debug, Clone, Copy)]
-struct Answer {
-    kinds: &'static [EventKind],
-    by: &'static [Process],
+pub(crate) struct Answer {
+    pub kinds: &'static [EventKind],
+    pub by: &'static [Process],
+    /// The events that end a condition one of `kinds` began. While such a condition is
+    /// still running when the fault comes (the plant already missing every deadline),
+    /// it detects the fault at once: its own event raised before the fault and is not
+    /// raised again.
+    pub ended_by: &'static [EventKind],
+}
+
+impl Answer {
+    /// An answer by one of `kinds` raised by one of `by`, none ending a condition.
+    pub(crate) const fn event(kinds: &'static [EventKind], by: &'static [Process]) -> Self {
+        Answer {
+            kinds,
+            by,
+            ended_by: &[],
+        }
+    }
 }
 
 /// What detects a fault of this kind, and which plant events are the safe reaction.
@@ -50,52 +66,60 @@ fn expectations(action: Action, process: Process) -> (Option<Answer>, Option<Ans
             Some(Answer {
                 kinds: &[EventKind::DeadlineMissed],
                 by: PLANT,
+                ended_by: &[EventKind::DeadlineRecovered],
             }),
-            Some(Answer {
-                kinds: &[EventKind::BrakeEngaged],
-                by: PLANT,
-            }),
+            Some(Answer::event(&[EventKind::BrakeEngaged], PLANT)),
         ),
         (Action::Kill | Action::Stop { .. }, Process::Plant) => (
-            Some(Answer {
-                kinds: &[EventKind::PlantLost],
-                by: &[Process::Controller, Process::Monitor],
-            }),
+            Some(Answer::event(
+                &[EventKind::PlantLost],
+                &[Process::Controller, Process::Monitor],
+            )),
             None,
         ),
         // A restart is a recovery, not a fault: nothing to detect, the re-arm answers it.
-        (Action::Restart, Process::Controller) => (
-            None,
-            Some(Answer {
-                kinds: &[EventKind::Rearmed],
-                by: PLANT,
-            }),
-        ),
+        (Action::Restart, Process::Controller) => {
+            (None, Some(Answer::event(&[EventKind::Rearmed], PLANT)))
+        }
         // The monitor is not in the loop: nothing has to notice it, nothing has to react.
         _ => (None, None),
     }
 }
 
-/// The first event answering `fault` at or after it.
-fn first_after(
+/// The first event of `events` (in clock order) answering a fault injected at `from_ns`
+/// in `fault_cycle`, at or after it, or the one that began a condition still running at
+/// the fault (then answered after 0 cycles).
+pub(crate) fn first_answer(
     events: &[EventRecord],
-    fault: &InjectedFault,
+    from_ns: u64,
     fault_cycle: u64,
     answer: Answer,
 ) -> Option<Response> {
-    events
+    let (before, after) = events.split_at(events.partition_point(|e| e.stamp_ns < from_ns));
+    let ongoing = before
         .iter()
-        .find(|e| {
-            e.stamp_ns >= fault.stamp_ns
-                && answer.kinds.contains(&e.kind)
-                && answer.by.contains(&e.source)
-        })
+        .filter(|e| answer.by.contains(&e.source))
+        .rev()
+        .find(|e| answer.kinds.contains(&e.kind) || answer.ended_by.contains(&e.kind))
+        .filter(|e| answer.kinds.contains(&e.kind) && !answer.ended_by.is_empty());
+    if let Some(e) = ongoing {
+        return Some(Response {
+            by: e.source,
+            event: e.kind,
+            cycle: e.cycle,
+            after_cycles: 0,
+            after_us: 0.0,
+        });
+    }
+    after
+        .iter()
+        .find(|e| answer.kinds.contains(&e.kind) && answer.by.contains(&e.source))
         .map(|e| Response {
             by: e.source,
             event: e.kind,
             cycle: e.cycle,
             after_cycles: e.cycle as i64 - fault_cycle as i64,
-            after_us: (e.stamp_ns - fault.stamp_ns) as f64 / 1e3,
+            after_us: (e.stamp_ns - from_ns) as f64 / 1e3,
         })
 }
 
@@ -114,7 +138,7 @@ pub fn build(
     for (index, fault) in injected.iter().enumerate() {
         let cycle = cycle_of(fault.stamp_ns);
         let (detect, react) = expectations(fault.fault.action, fault.fault.process);
-        let detected = detect.and_then(|a| first_after(events, fault, cycle, a));
+        let detected = detect.and_then(|a| first_answer(events, fault.stamp_ns, cycle, a));
         if detect.is_some() {
             match &detected {
                 Some(d) => max_detection_us = max_detection_us.max(d.after_us),
@@ -130,7 +154,7 @@ pub fn build(
             cycle,
             detection_required: detect.is_some(),
             detected,
-            safe_reaction: react.and_then(|a| first_after(events, fault, cycle, a)),
+            safe_reaction: react.and_then(|a| first_answer(events, fault.stamp_ns, cycle, a)),
             network: None,
         });
     }
@@ -238,6 +262,12 @@ mod tests {
                 1_500_000_000,
             ),
             event(
+                EventKind::DeadlineRecovered,
+                Process::Plant,
+                1502,
+                1_502_000_000,
+            ),
+            event(
                 EventKind::DeadlineMissed,
                 Process::Plant,
                 2001,
@@ -255,6 +285,41 @@ mod tests {
         assert_eq!(reaction.after_cycles, 11);
         assert!(report.all_detected);
         assert_eq!(report.max_detection_us, 1000.0);
+    }
+
+    #[test]
+    fn a_controller_killed_while_the_plant_already_misses_is_detected_at_once() {
+        // A host stall began the miss streak a cycle before the kill; the streak never
+        // ends, so the plant raises no new miss: the running streak is the detection.
+        let faults = [injected("kill:controller@2", 2_000_000_000)];
+        let events = [
+            event(
+                EventKind::DeadlineMissed,
+                Process::Plant,
+                1999,
+                1_999_000_000,
+            ),
+            event(EventKind::BrakeEngaged, Process::Plant, 2099, 2_099_000_000),
+        ];
+        let report = build(&faults, &events, |ns| ns / 1_000_000, None);
+        let detected = report.injected[0].detected.as_ref().unwrap();
+        assert_eq!((detected.cycle, detected.after_cycles), (1999, 0));
+        assert_eq!(detected.after_us, 0.0);
+        assert!(report.all_detected);
+        let reaction = report.injected[0].safe_reaction.as_ref().unwrap();
+        assert_eq!(reaction.after_cycles, 99);
+        // A streak that recovered before the kill detects nothing.
+        let mut recovered = events.to_vec();
+        recovered.insert(
+            1,
+            event(
+                EventKind::DeadlineRecovered,
+                Process::Plant,
+                1999,
+                1_999_500_000,
+            ),
+        );
+        assert!(!build(&faults, &recovered, |ns| ns / 1_000_000, None).all_detected);
     }
 
     #[test]

@@ -13,9 +13,10 @@
 //! Each fault has its own nftables table (`hil_<run>_<n>`) or the interface's root
 //! qdisc, removed when the fault ends and, whatever happens, when the run does.
 
+use crate::fault_report::{Answer, first_answer};
 use anyhow::{Context, Result, bail};
 use ipc_types::messages::{EventKind, EventRecord, Process};
-use monitor::faults::{InjectedFaultReport, InjectionReport, NetworkFaultDetail, Response};
+use monitor::faults::{InjectedFaultReport, InjectionReport, NetworkFaultDetail};
 use serde::Serialize;
 use std::process::Command;
 
@@ -421,26 +422,6 @@ fn dropped(listing: &str) -> (u64, u64) {
     counts
 }
 
-/// The first event of `kinds` by one of `by` at or after `from_ns`.
-fn first(
-    events: &[EventRecord],
-    from_ns: u64,
-    fault_cycle: u64,
-    kinds: &[EventKind],
-    by: &[Process],
-) -> Option<Response> {
-    events
-        .iter()
-        .find(|e| e.stamp_ns >= from_ns && kinds.contains(&e.kind) && by.contains(&e.source))
-        .map(|e| Response {
-            by: e.source,
-            event: e.kind,
-            cycle: e.cycle,
-            after_cycles: e.cycle as i64 - fault_cycle as i64,
-            after_us: (e.stamp_ns - from_ns) as f64 / 1e3,
-        })
-}
-
 /// Adds the network faults to the run's fault report: who detected each and when (the
 /// plant's missed deadline, the bridge's silence), the plant's reaction (the brake),
 /// the link's return and the re-arm that followed.
@@ -459,12 +440,15 @@ pub fn extend_report(
         let must_detect = !matches!(f.action, NetAction::Delay { .. });
         let detected = must_detect
             .then(|| {
-                first(
+                first_answer(
                     events,
                     fault.stamp_ns,
                     cycle,
-                    &[EventKind::DeadlineMissed, EventKind::PeerBridgeLost],
-                    &[Process::Plant, Process::Bridge],
+                    Answer {
+                        kinds: &[EventKind::DeadlineMissed, EventKind::PeerBridgeLost],
+                        by: &[Process::Plant, Process::Bridge],
+                        ended_by: &[EventKind::DeadlineRecovered, EventKind::PeerBridgeRestored],
+                    },
                 )
             })
             .flatten();
@@ -474,37 +458,39 @@ pub fn extend_report(
                 None => report.all_detected = false,
             }
         }
-        let link_lost = first(
+        let link_lost = first_answer(
             events,
             fault.stamp_ns,
             cycle,
-            &[EventKind::PeerBridgeLost],
-            BRIDGE,
+            Answer::event(&[EventKind::PeerBridgeLost], BRIDGE),
         );
         let restored_from = fault.ended_ns.unwrap_or(fault.stamp_ns);
         let link_restored = link_lost.as_ref().and_then(|_| {
-            first(
+            first_answer(
                 events,
                 fault.stamp_ns,
                 cycle,
-                &[EventKind::PeerBridgeRestored],
-                BRIDGE,
+                Answer::event(&[EventKind::PeerBridgeRestored], BRIDGE),
             )
         });
         let safe_reaction = matches!(f.action, NetAction::Partition)
             .then(|| {
-                first(
+                first_answer(
                     events,
                     fault.stamp_ns,
                     cycle,
-                    &[EventKind::BrakeEngaged],
-                    PLANT,
+                    Answer::event(&[EventKind::BrakeEngaged], PLANT),
                 )
             })
             .flatten();
-        let rearmed = safe_reaction
-            .as_ref()
-            .and_then(|_| first(events, restored_from, cycle, &[EventKind::Rearmed], PLANT));
+        let rearmed = safe_reaction.as_ref().and_then(|_| {
+            first_answer(
+                events,
+                restored_from,
+                cycle,
+                Answer::event(&[EventKind::Rearmed], PLANT),
+            )
+        });
         report.injected.push(InjectedFaultReport {
             index: report.injected.len(),
             action: f.action_name().to_string(),

@@ -84,6 +84,8 @@ pub fn carry_out(pid: u32, duration_ns: u64) -> Result<()> {
     if pid == 0 || pid > i32::MAX as u32 {
         bail!("pid {pid} is not a process");
     }
+    // Stamped before the signal, for the same reason as a kill's (see the supervisor).
+    let stopped = now_ns();
     // SAFETY: kill(2) with a signal constant.
     if unsafe { libc::kill(pid as i32, libc::SIGSTOP) } != 0 {
         bail!(
@@ -91,7 +93,6 @@ pub fn carry_out(pid: u32, duration_ns: u64) -> Result<()> {
             std::io::Error::last_os_error()
         );
     }
-    let stopped = now_ns();
     let mut out = std::io::stdout();
     let _ = writeln!(out, "stopped {stopped}").and_then(|()| out.flush());
     // A signal does not cut the stop short: the sleep resumes until its end.

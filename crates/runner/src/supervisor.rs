@@ -352,9 +352,12 @@ impl Session<'_> {
                     stamp_ns = stopped_ns;
                 } else {
                     running.killed_by_fault = true;
+                    // Stamped before the signal: the fault cannot act before it, and a
+                    // supervisor preempted after kill(2) would stamp it after the plant
+                    // had already seen the controller miss.
+                    stamp_ns = now_ns();
                     // SAFETY: kill(2) on our own child's pid.
                     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-                    stamp_ns = now_ns();
                 }
                 pid
             }
