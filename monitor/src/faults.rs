@@ -13,8 +13,6 @@ pub struct Faults {
     pub plant_lost: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cycles_without_telemetry: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub torques_recorded: Option<u64>,
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub injection: Option<InjectionReport>,
 }

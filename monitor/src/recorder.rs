@@ -32,7 +32,6 @@ pub struct Recorder {
     timing: CycleTiming,
     sink: Sink,
     events: Vec<EventRecord>,
-    torques_seen: u64,
     /// Join as soon as a truth arrives (a transport that delivers cycle by cycle), rather
     /// than when the caller drains.
     drain_on_truth: bool,
@@ -90,7 +89,6 @@ impl Recorder {
                 latency: LatencyHistogram::new(),
             },
             events: Vec::new(),
-            torques_seen: 0,
             drain_on_truth: false,
         }
     }
@@ -141,10 +139,6 @@ impl Recorder {
         &self.events
     }
 
-    pub fn torques_seen(&self) -> u64 {
-        self.torques_seen
-    }
-
     /// The latency of every cycle taken.
     pub fn latency_histogram(&self) -> &LatencyHistogram {
         &self.sink.latency
@@ -166,9 +160,9 @@ impl Tap for Recorder {
         self.joiner.on_state(state);
     }
 
-    fn torque(&mut self, _torque: &Torque) {
-        self.torques_seen += 1;
-    }
+    /// Nothing to take: the truth has the applied torque, the telemetry the commanded
+    /// one (the monitor does not subscribe to torques).
+    fn torque(&mut self, _torque: &Torque) {}
 
     fn truth(&mut self, truth: &Truth) {
         if truth.flags & cycle_flags::MISSED != 0 {

@@ -33,7 +33,8 @@ use std::time::{Duration, Instant};
 /// Version of the file layout and of the record types; bump when either changes.
 /// 3: checksummed frames, the header's provenance, the record's commanded torque,
 /// state flags, controller id and stamps, the segment's end.
-pub const RECORDING_FORMAT_VERSION: u32 = 3;
+/// 4: the segment's end no longer counts torques (the monitor does not receive them).
+pub const RECORDING_FORMAT_VERSION: u32 = 4;
 const MAGIC: &[u8; 8] = b"SMDOBREC";
 /// How long written items may sit in the BufWriter while the channel is idle.
 const FLUSH_INTERVAL: Duration = Duration::from_millis(50);
@@ -95,7 +96,6 @@ pub struct SegmentEnd {
     /// Items the writer could not take (channel full).
     pub dropped: u64,
     pub cycles_without_telemetry: u64,
-    pub torques_seen: u64,
     /// The plant's last cycle count, when it announced the end of the run.
     pub run_end: Option<u64>,
     /// How the plant was lost, if it was.

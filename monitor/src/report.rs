@@ -87,12 +87,9 @@ pub fn from_recordings(dir: &Path) -> Result<FromRecordings, ReportError> {
     let without_telemetry = records.iter().filter(|r| !r.has_telemetry()).count() as u64;
     let plant_lost = last.end().and_then(|e| e.plant_lost.clone());
     if plant_lost.is_some() || without_telemetry > 0 {
-        // Only a segment that ended knows the torques it saw.
-        let all_ended = ends.len() == segments.len();
         summary.faults = Some(Faults {
             plant_lost,
             cycles_without_telemetry: Some(without_telemetry),
-            torques_recorded: all_ended.then(|| ends.iter().map(|e| e.torques_seen).sum()),
             injection: None,
         });
     }

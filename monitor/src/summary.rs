@@ -460,7 +460,7 @@ mod tests {
     fn faults_group_comes_after_processes() {
         let mut s = sample(None);
         s.faults = Some(crate::faults::Faults {
-            torques_recorded: Some(1),
+            cycles_without_telemetry: Some(1),
             ..Default::default()
         });
         let keys: Keys = serde_json::from_str(&s.to_json_string()).unwrap();

@@ -273,7 +273,6 @@ fn write_results(
     let metrics = recorder.metrics().finish();
     let lost = recorder.joiner().lost();
     let without_telemetry = recorder.joiner().without_telemetry();
-    let torques_seen = recorder.torques_seen();
     let rebuilt_timing = recorder.timing().counters();
     let recorder_telemetry_lost = recorder.joiner().telemetry_lost();
     let mut end = SegmentEnd {
@@ -281,7 +280,6 @@ fn write_results(
         telemetry_lost: recorder_telemetry_lost,
         dropped: 0,
         cycles_without_telemetry: without_telemetry,
-        torques_seen,
         run_end: watch.run_end,
         plant_lost: plant_lost.clone(),
         pids: [None; 3],
@@ -316,7 +314,6 @@ fn write_results(
         summary.faults = Some(Faults {
             plant_lost,
             cycles_without_telemetry: Some(without_telemetry),
-            torques_recorded: Some(torques_seen),
             injection: None,
         });
     }

@@ -104,7 +104,7 @@ fn a_finished_segment_ends_with_its_counters() {
     w.send(items(1).remove(0)).unwrap();
     let end = SegmentEnd {
         lost: 3,
-        torques_seen: 7,
+        cycles_without_telemetry: 7,
         run_end: Some(1),
         pids: [Some(1), None, Some(3)],
         ..Default::default()

@@ -436,10 +436,12 @@ pub fn alive(link: &Link, process: Process) -> Result<bool> {
     Ok(matches!(link.peer(process)?, PeerState::Alive(_)))
 }
 
-/// The monitor's ports: every stream of the run but `state` (each `Truth` carries its
-/// cycle's state), subscribed with deep buffers, and its own announcements.
+/// The monitor's ports: every stream of the run but `state` and `torque`, subscribed
+/// with deep buffers, and its own announcements. Each `Truth` carries its cycle's state
+/// and applied torque, each `Telemetry` the commanded one: subscribing to `torque` as
+/// well made every torque a second delivery on the loop's critical hop (0.5 us of its
+/// 1.5 us median at 1 kHz).
 pub struct IoxTapPort<S: Service = link::Ipc> {
-    torques: Sub<Torque, S>,
     truths: Sub<Truth, S>,
     telemetry: Sub<Telemetry, S>,
     events: Sub<Event, S>,
@@ -457,7 +459,6 @@ impl<S: Service> IoxTapPort<S> {
     /// Subscribes to the streams as `process` (the monitor).
     pub fn open(link: &Link<S>, process: Process, buffer: usize) -> Result<Self> {
         let port = IoxTapPort {
-            torques: link.subscriber(buffer)?,
             truths: link.subscriber(buffer)?,
             telemetry: link.subscriber(buffer)?,
             events: link.subscriber(buffer)?,
@@ -466,8 +467,8 @@ impl<S: Service> IoxTapPort<S> {
         Ok(port)
     }
 
-    /// Hands every queued sample to `tap` (in data-path order: torques, truths with their
-    /// states, telemetry, events) and every announcement to `announced`.
+    /// Hands every queued sample to `tap` (in data-path order: truths with their states,
+    /// telemetry, events) and every announcement to `announced`.
     pub fn drain(
         &self,
         tap: &mut impl super::Tap,
@@ -475,7 +476,6 @@ impl<S: Service> IoxTapPort<S> {
     ) -> Result<Drained> {
         let mut drained = Drained::default();
         // By reference: the tap copies what it keeps, once.
-        while receive_with(&self.torques, |t| tap.torque(t))? {}
         while receive_with(&self.truths, |t| {
             tap.state(&t.state);
             tap.truth(t)
