@@ -106,55 +106,94 @@ impl NetnsPair {
                 .spawn()
                 .context("cannot start hil in a network namespace")
         };
-        let mut children = Guard(vec![
-            spawn(
-                &self.plant_ns,
-                "p",
-                outs.0,
-                &["--role", "plant", "--listen", &endpoint],
-            )?,
-            spawn(
-                &self.controller_ns,
-                "c",
-                outs.1,
-                &["--role", "controller", "--connect", &endpoint],
-            )?,
-        ]);
-        let start = Instant::now();
-        for (i, out) in [outs.0, outs.1].into_iter().enumerate() {
-            let status = loop {
-                if let Some(status) = children.0[i].try_wait()? {
-                    break status;
-                }
-                if start.elapsed() > timeout {
-                    bail!("the two-namespace run did not end within {timeout:?}");
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            };
-            // A run that ended in a safe stop (exit 3) ran to its end: its misses are
-            // the result, as in a single-host row.
-            if !(status.success() || status.code() == Some(3)) {
-                let log: PathBuf = out.join("hil.log");
-                let text = std::fs::read_to_string(&log).unwrap_or_default();
-                bail!(
-                    "the two-namespace run failed ({status}): {}",
-                    text.lines().last().unwrap_or("")
-                );
-            }
-        }
-        children.0.clear();
-        Ok(())
+        let sides = vec![
+            Side {
+                name: "plant side",
+                child: spawn(
+                    &self.plant_ns,
+                    "p",
+                    outs.0,
+                    &["--role", "plant", "--listen", &endpoint],
+                )?,
+                log: outs.0.join("hil.log"),
+            },
+            Side {
+                name: "controller side",
+                child: spawn(
+                    &self.controller_ns,
+                    "c",
+                    outs.1,
+                    &["--role", "controller", "--connect", &endpoint],
+                )?,
+                log: outs.1.join("hil.log"),
+            },
+        ];
+        wait_all(sides, timeout)
     }
 }
 
+/// One side of a two-namespace run: its `hil run` and the log it writes.
+struct Side {
+    name: &'static str,
+    child: Child,
+    log: PathBuf,
+}
+
+/// How long the other side may take to end after one side failed: it usually fails
+/// too, later and for a reason that follows from the first (a monitor that heard no
+/// plant because the other host's bridge refused to start).
+const AFTER_FAILURE: Duration = Duration::from_secs(3);
+
+/// Waits for every side to end. A side that fails is reported with the last line of its
+/// log, the first to fail first: its reason is the cause, the others' follow from it.
+/// Sides still running after a failure (and [`AFTER_FAILURE`]) or at `timeout` are
+/// killed.
+fn wait_all(sides: Vec<Side>, timeout: Duration) -> Result<()> {
+    let start = Instant::now();
+    let mut sides = Guard(sides);
+    let mut ended: Vec<Option<std::process::ExitStatus>> = vec![None; sides.0.len()];
+    let mut failures: Vec<String> = Vec::new();
+    let mut first_failure: Option<Instant> = None;
+    while ended.iter().any(Option::is_none) {
+        for (side, end) in sides.0.iter_mut().zip(&mut ended) {
+            if end.is_some() {
+                continue;
+            }
+            if let Some(status) = side.child.try_wait()? {
+                *end = Some(status);
+                // A run that ended in a safe stop (exit 3) ran to its end: its misses are
+                // the result, as in a single-host row.
+                if !(status.success() || status.code() == Some(3)) {
+                    let text = std::fs::read_to_string(&side.log).unwrap_or_default();
+                    let line = text.lines().rev().find(|l| !l.trim().is_empty());
+                    failures.push(format!("{} ({status}): {}", side.name, line.unwrap_or("")));
+                    first_failure.get_or_insert_with(Instant::now);
+                }
+            }
+        }
+        if first_failure.is_some_and(|t| t.elapsed() > AFTER_FAILURE) {
+            break;
+        }
+        if start.elapsed() > timeout {
+            bail!("the two-namespace run did not end within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if !failures.is_empty() {
+        bail!("the two-namespace run failed: {}", failures.join("; then "));
+    }
+    sides.0.clear();
+    Ok(())
+}
+
 /// Kills what is still running when a run fails.
-struct Guard(Vec<Child>);
+struct Guard(Vec<Side>);
 
 impl Drop for Guard {
     fn drop(&mut self) {
-        for child in &mut self.0 {
-            let _ = child.kill();
-            let _ = child.wait();
+        for side in &mut self.0 {
+            let _ = side.child.kill();
+            let _ = side.child.wait();
         }
     }
 }
@@ -172,5 +211,75 @@ impl Drop for NetnsPair {
             }
             let _ = Command::new("ip").args(["netns", "del", ns]).status();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn side(name: &'static str, dir: &Path, script: &str) -> Side {
+        let log = dir.join(format!("{}.log", name.replace(' ', "_")));
+        let child = Command::new("sh")
+            .args(["-c", script])
+            .stdout(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        Side { name, child, log }
+    }
+
+    #[test]
+    fn the_side_that_failed_first_is_named_first_with_its_reason() {
+        // Seen: a controller host whose bridge spoke another contract failed at once;
+        // the plant host's monitor gave up 15 s later, and only its line was reported.
+        let dir = std::env::temp_dir().join(format!("hil-netns-wait-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let sides = vec![
+            side(
+                "plant side",
+                &dir,
+                "sleep 1; echo 'monitor: no data from a plant within 15.0 s'; exit 1",
+            ),
+            side(
+                "controller side",
+                &dir,
+                "echo 'hil: bridge (pid 7) speaks contract version 3; this hil speaks 4'; exit 1",
+            ),
+        ];
+        let error = wait_all(sides, Duration::from_secs(30))
+            .unwrap_err()
+            .to_string();
+        let contract = error.find("controller side (exit status: 1): hil: bridge");
+        let monitor = error.find("plant side (exit status: 1): monitor: no data");
+        assert!(
+            contract.is_some() && monitor.is_some() && contract < monitor,
+            "{error}"
+        );
+
+        // A side still running long after the other failed is stopped, not waited for.
+        let sides = vec![
+            side("plant side", &dir, "exec sleep 60"),
+            side("controller side", &dir, "echo 'refused'; exit 2"),
+        ];
+        let start = Instant::now();
+        let error = wait_all(sides, Duration::from_secs(30))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.ends_with("controller side (exit status: 2): refused"),
+            "{error}"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "waited for the live side"
+        );
+
+        // Both sides ending well, or in a safe stop (exit 3), is success.
+        let sides = vec![
+            side("plant side", &dir, "exit 3"),
+            side("controller side", &dir, "exit 0"),
+        ];
+        wait_all(sides, Duration::from_secs(30)).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
