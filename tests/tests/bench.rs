@@ -72,11 +72,20 @@ fn quick_bench_writes_well_formed_results() {
     let l = &b["lockstep"];
     for key in [
         "three_processes_cycles_per_s",
+        "no_monitor_cycles_per_s",
         "threads_cycles_per_s",
         "uds_cycles_per_s",
         "in_process_cycles_per_s",
     ] {
         assert!(l[key].as_f64().unwrap() > 0.0, "lockstep.{key}: {l}");
+    }
+    // --quick runs each lockstep row once: the median is that run.
+    for (median, runs) in [
+        ("three_processes_cycles_per_s", "three_processes_runs"),
+        ("no_monitor_cycles_per_s", "no_monitor_runs"),
+    ] {
+        assert_eq!(l[runs].as_array().unwrap().len(), 1, "{runs}: {l}");
+        assert_eq!(l[runs][0], l[median], "{median}: {l}");
     }
     let targets = b["targets"].as_array().unwrap();
     assert!(targets.len() >= 6 && targets.iter().all(|t| t["reached"].is_boolean()));

@@ -133,8 +133,14 @@ impl ProcessRun {
 /// The loop in lockstep over each transport (cycles per second).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Lockstep {
+    /// The median of the three-process runs, the monitor recording every cycle.
     pub three_processes_cycles_per_s: f64,
-    /// Cycles of the three-process run, and those its monitor recorded and lost.
+    /// Each three-process run's cycles/s.
+    pub three_processes_runs: Vec<f64>,
+    /// The median of the same loop's runs without a monitor, and each run's.
+    pub no_monitor_cycles_per_s: f64,
+    pub no_monitor_runs: Vec<f64>,
+    /// Cycles of the three-process runs, and those their monitor recorded and lost.
     pub cycles: u64,
     pub recorded: u64,
     pub lost: u64,
@@ -417,8 +423,12 @@ impl BenchReport {
             "lockstep, three processes, at least 0.5x the raw busy-poll round-trip rate".into(),
             Some(l.three_processes_cycles_per_s >= 0.5 * raw_rate),
             format!(
-                "{:.0} cycles/s vs 0.5 x {raw_rate:.0} (1 / {:.2} us)",
-                l.three_processes_cycles_per_s, raw.p50_us
+                "{:.0} cycles/s (median of {}) vs 0.5 x {raw_rate:.0} (1 / {:.2} us); \
+                 without the monitor {:.0}",
+                l.three_processes_cycles_per_s,
+                l.three_processes_runs.len(),
+                raw.p50_us,
+                l.no_monitor_cycles_per_s
             ),
         );
         target(
@@ -559,13 +569,26 @@ impl BenchReport {
         }
         md += &self.host_markdown();
         let l = &self.lockstep;
+        let runs = |r: &[f64]| {
+            r.iter()
+                .map(|v| format!("{v:.0}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         md += &format!(
-            "\n## Lockstep (cycles/s)\n\n| three processes | two threads (iceoryx2 local) | \
-             Unix socket | in-process |\n|---:|---:|---:|---:|\n| {:.0} | {:.0} | {:.0} | {:.0} |\n",
+            "\n## Lockstep (cycles/s)\n\n| three processes | without the monitor | two threads \
+             (iceoryx2 local) | Unix socket | in-process |\n|---:|---:|---:|---:|---:|\n\
+             | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |\n\nThree processes: the median of \
+             {} runs ({}); without the monitor: the median of {} ({}).\n",
             l.three_processes_cycles_per_s,
+            l.no_monitor_cycles_per_s,
             l.threads_cycles_per_s,
             l.uds_cycles_per_s,
-            l.in_process_cycles_per_s
+            l.in_process_cycles_per_s,
+            l.three_processes_runs.len(),
+            runs(&l.three_processes_runs),
+            l.no_monitor_runs.len(),
+            runs(&l.no_monitor_runs)
         );
         md += "\n## Targets\n\n| target | reached | numbers |\n|---|---|---|\n";
         for t in &self.targets {

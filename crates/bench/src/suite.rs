@@ -25,6 +25,9 @@ pub struct BenchOptions {
     pub round_trips: usize,
     /// Real-time rates of the three-process loop (Hz).
     pub rates: Vec<u32>,
+    /// Runs of each three-process lockstep row (with and without the monitor): its rate
+    /// swings with the host from one run to the next, so the row gives the median.
+    pub lockstep_runs: usize,
     pub scenario: PathBuf,
     pub controller: String,
     /// Output directory (created; must not exist or be empty).
@@ -42,6 +45,7 @@ impl BenchOptions {
                 crate::ROUND_TRIPS
             },
             rates: vec![1000, 5000, 10_000],
+            lockstep_runs: if quick { 1 } else { 3 },
             scenario,
             controller: controller.to_string(),
             out,
@@ -197,6 +201,18 @@ impl Beside<'_> {
 /// loop partly without its monitor, which drained the rest after the loop had ended.
 const LOCKSTEP_CYCLES: f64 = 400_000.0;
 
+/// The median of `values` (the mean of the middle two for an even count).
+fn median(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    match n {
+        0 => 0.0,
+        _ if n % 2 == 1 => sorted[n / 2],
+        _ => 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]),
+    }
+}
+
 /// Runs everything and writes `bench.json`, `bench.md` and `latency.png` to `opts.out`.
 pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let out = run_dir::prepare_out_dir(&opts.out)?;
@@ -214,15 +230,23 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
 
     // Lockstep: the same loop over every transport, the same scenario.
     let scenario = runner::experiment::load_scenario(&opts.scenario, Default::default())?;
-    let three = process_run(opts, &out, "lockstep", |e| {
-        e.mode = RunMode::Lockstep;
-        e.overrides.duration = Some(
-            scenario
-                .run
-                .duration_s
-                .max(LOCKSTEP_CYCLES / scenario.run.rate_hz),
-        );
-    })?;
+    let lockstep_run = |name: &str, monitor: bool| {
+        process_run(opts, &out, name, |e| {
+            e.mode = RunMode::Lockstep;
+            e.monitor = monitor;
+            e.overrides.duration = Some(
+                scenario
+                    .run
+                    .duration_s
+                    .max(LOCKSTEP_CYCLES / scenario.run.rate_hz),
+            );
+        })
+    };
+    let (mut three, mut without_monitor) = (Vec::new(), Vec::new());
+    for i in 1..=opts.lockstep_runs.max(1) {
+        three.push(lockstep_run(&format!("lockstep-{i}"), true)?);
+        without_monitor.push(lockstep_run(&format!("lockstep-no-monitor-{i}"), false)?);
+    }
     let lockstep_spec = LoopSpec {
         rate_hz: scenario.run.rate_hz,
         duration_s: scenario.run.duration_s,
@@ -235,11 +259,20 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         WaitStrategy::Hybrid,
     )?;
     let socket = loops::over_uds(&opts.scenario, &opts.controller, lockstep_spec)?;
+    let rates = |runs: &[ProcessRun]| -> Vec<f64> {
+        runs.iter()
+            .map(|r| r.cycles as f64 / r.wall_s.max(1e-9))
+            .collect()
+    };
+    let (three_rates, without_monitor_rates) = (rates(&three), rates(&without_monitor));
     let lockstep = Lockstep {
-        three_processes_cycles_per_s: three.cycles as f64 / three.wall_s.max(1e-9),
-        cycles: three.cycles,
-        recorded: three.recorded,
-        lost: three.lost,
+        three_processes_cycles_per_s: median(&three_rates),
+        three_processes_runs: three_rates,
+        no_monitor_cycles_per_s: median(&without_monitor_rates),
+        no_monitor_runs: without_monitor_rates,
+        cycles: three.iter().map(|r| r.cycles).sum(),
+        recorded: three.iter().map(|r| r.recorded).sum(),
+        lost: three.iter().map(|r| r.lost).sum(),
         threads_cycles_per_s: threads.cycles_per_s,
         uds_cycles_per_s: socket.cycles_per_s,
         in_process_cycles_per_s: loops::in_process(&opts.scenario, &opts.controller)?,
@@ -318,4 +351,17 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     println!("{}", report.markdown());
     println!("results: {}", out.display());
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn median_of_odd_even_and_no_runs() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(median(&[7.0]), 7.0);
+        assert_eq!(median(&[]), 0.0);
+    }
 }
