@@ -259,12 +259,13 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         WaitStrategy::Hybrid,
     )?;
     let socket = loops::over_uds(&opts.scenario, &opts.controller, lockstep_spec)?;
-    let rates = |runs: &[ProcessRun]| -> Vec<f64> {
+    let cycles_per_s = |runs: &[ProcessRun]| -> Vec<f64> {
         runs.iter()
             .map(|r| r.cycles as f64 / r.wall_s.max(1e-9))
             .collect()
     };
-    let (three_rates, without_monitor_rates) = (rates(&three), rates(&without_monitor));
+    let (three_rates, without_monitor_rates) =
+        (cycles_per_s(&three), cycles_per_s(&without_monitor));
     let lockstep = Lockstep {
         three_processes_cycles_per_s: median(&three_rates),
         three_processes_runs: three_rates,

@@ -96,30 +96,33 @@ pub(crate) fn first_answer(
     answer: Answer,
 ) -> Option<Response> {
     let (before, after) = events.split_at(events.partition_point(|e| e.stamp_ns < from_ns));
+    let relevant = |e: &&EventRecord| answer.by.contains(&e.source);
     let ongoing = before
         .iter()
-        .filter(|e| answer.by.contains(&e.source))
+        .filter(relevant)
         .rev()
         .find(|e| answer.kinds.contains(&e.kind) || answer.ended_by.contains(&e.kind))
-        .filter(|e| answer.kinds.contains(&e.kind) && !answer.ended_by.is_empty());
+        .filter(|e| !answer.ended_by.is_empty() && answer.kinds.contains(&e.kind));
+    let response = |e: &EventRecord, after_cycles, after_us| Response {
+        by: e.source,
+        event: e.kind,
+        cycle: e.cycle,
+        after_cycles,
+        after_us,
+    };
     if let Some(e) = ongoing {
-        return Some(Response {
-            by: e.source,
-            event: e.kind,
-            cycle: e.cycle,
-            after_cycles: 0,
-            after_us: 0.0,
-        });
+        return Some(response(e, 0, 0.0));
     }
     after
         .iter()
-        .find(|e| answer.kinds.contains(&e.kind) && answer.by.contains(&e.source))
-        .map(|e| Response {
-            by: e.source,
-            event: e.kind,
-            cycle: e.cycle,
-            after_cycles: e.cycle as i64 - fault_cycle as i64,
-            after_us: (e.stamp_ns - from_ns) as f64 / 1e3,
+        .filter(relevant)
+        .find(|e| answer.kinds.contains(&e.kind))
+        .map(|e| {
+            response(
+                e,
+                e.cycle as i64 - fault_cycle as i64,
+                (e.stamp_ns - from_ns) as f64 / 1e3,
+            )
         })
 }
 

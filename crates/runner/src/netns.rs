@@ -89,10 +89,11 @@ impl NetnsPair {
         timeout: Duration,
     ) -> Result<()> {
         let endpoint = format!("tcp/{PLANT_ADDR}:{PORT}");
-        let spawn = |ns: &str, tag: &str, out: &Path, role: &[&str]| -> Result<Child> {
+        let spawn = |name, ns: &str, tag: &str, out: &Path, role: &[&str]| -> Result<Side> {
             std::fs::create_dir_all(out)?;
-            let log = std::fs::File::create(out.join("hil.log"))?;
-            Command::new("ip")
+            let log = out.join("hil.log");
+            let file = std::fs::File::create(&log)?;
+            let child = Command::new("ip")
                 .args(["netns", "exec", ns])
                 .arg(hil)
                 .args(["run", "--quiet", "--run-id", run_id, "--out"])
@@ -101,32 +102,27 @@ impl NetnsPair {
                 .args(args)
                 .env(runtime::namespace::HOST_TAG_ENV, tag)
                 .stdin(Stdio::null())
-                .stdout(log.try_clone()?)
-                .stderr(log)
+                .stdout(file.try_clone()?)
+                .stderr(file)
                 .spawn()
-                .context("cannot start hil in a network namespace")
+                .context("cannot start hil in a network namespace")?;
+            Ok(Side { name, child, log })
         };
         let sides = vec![
-            Side {
-                name: "plant side",
-                child: spawn(
-                    &self.plant_ns,
-                    "p",
-                    outs.0,
-                    &["--role", "plant", "--listen", &endpoint],
-                )?,
-                log: outs.0.join("hil.log"),
-            },
-            Side {
-                name: "controller side",
-                child: spawn(
-                    &self.controller_ns,
-                    "c",
-                    outs.1,
-                    &["--role", "controller", "--connect", &endpoint],
-                )?,
-                log: outs.1.join("hil.log"),
-            },
+            spawn(
+                "plant side",
+                &self.plant_ns,
+                "p",
+                outs.0,
+                &["--role", "plant", "--listen", &endpoint],
+            )?,
+            spawn(
+                "controller side",
+                &self.controller_ns,
+                "c",
+                outs.1,
+                &["--role", "controller", "--connect", &endpoint],
+            )?,
         ];
         wait_all(sides, timeout)
     }
@@ -151,16 +147,16 @@ const AFTER_FAILURE: Duration = Duration::from_secs(3);
 fn wait_all(sides: Vec<Side>, timeout: Duration) -> Result<()> {
     let start = Instant::now();
     let mut sides = Guard(sides);
-    let mut ended: Vec<Option<std::process::ExitStatus>> = vec![None; sides.0.len()];
+    let mut ended = vec![false; sides.0.len()];
     let mut failures: Vec<String> = Vec::new();
     let mut first_failure: Option<Instant> = None;
-    while ended.iter().any(Option::is_none) {
-        for (side, end) in sides.0.iter_mut().zip(&mut ended) {
-            if end.is_some() {
+    while ended.contains(&false) {
+        for (side, ended) in sides.0.iter_mut().zip(&mut ended) {
+            if *ended {
                 continue;
             }
             if let Some(status) = side.child.try_wait()? {
-                *end = Some(status);
+                *ended = true;
                 // A run that ended in a safe stop (exit 3) ran to its end: its misses are
                 // the result, as in a single-host row.
                 if !(status.success() || status.code() == Some(3)) {
