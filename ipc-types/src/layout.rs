@@ -8,8 +8,8 @@
 
 use crate::kinds::{AnnounceKind, EventKind, Process};
 use crate::messages::{
-    Announce, CycleStamps, Event, State, Telemetry, Torque, Truth, cycle_flags, plant_flags,
-    torque_flags,
+    Announce, BATCH, CycleStamps, Event, State, Telemetry, TelemetryBatch, Torque, Truth,
+    TruthBatch, cycle_flags, plant_flags, torque_flags,
 };
 use crate::services::{self, Topic, Wake};
 use crate::{CONTRACT_VERSION, Joints, MAX_DOF};
@@ -119,6 +119,8 @@ pub struct TopicLayout {
     /// The Rust name of its payload type (see [`Contract::types`]).
     pub payload: &'static str,
     pub history_size: usize,
+    /// The service's `subscriber_max_buffer_size` for this topic.
+    pub subscriber_max_buffer_size: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -135,6 +137,8 @@ pub struct DeliveryLayout {
     pub safe_overflow: bool,
     /// `retry_until_delivered` or `discard_data`.
     pub backpressure: &'static str,
+    /// 1: truths and telemetry one by one; more: in batches of up to this many.
+    pub monitor_batch: usize,
 }
 
 /// How a field's Rust type appears in the contract.
@@ -161,6 +165,14 @@ impl Wire for CycleStamps {
 }
 impl Wire for State {
     const TYPE: &'static str = "State";
+}
+impl Wire for [Truth; BATCH] {
+    const TYPE: &'static str = "Truth";
+    const COUNT: usize = BATCH;
+}
+impl Wire for [Telemetry; BATCH] {
+    const TYPE: &'static str = "Telemetry";
+    const COUNT: usize = BATCH;
 }
 
 /// A field of `T` at `offset`; `probe` only names the field, for its type.
@@ -243,6 +255,10 @@ pub fn contract() -> Contract {
             seq, stamp_ns, t, count, controller_id, dof, _reserved, qd, e1, dhat, xhat,
             nominal_acc, u,
         }),
+        layout!(TruthBatch, Some(type_name::<TruthBatch>()), { len, _reserved, items }),
+        layout!(TelemetryBatch, Some(type_name::<TelemetryBatch>()), {
+            len, _reserved, items,
+        }),
         layout!(Event, Some(type_name::<Event>()), { seq, stamp_ns, t, kind, source, value }),
         layout!(Announce, Some(type_name::<Announce>()), {
             process, kind, pid, contract, instance_id, stamp_ns, cycles,
@@ -287,6 +303,7 @@ pub fn contract() -> Contract {
         } else {
             "discard_data"
         },
+        monitor_batch: qos.monitor_batch,
     };
     let buffer = |name, value: usize| Named {
         name,
@@ -305,6 +322,7 @@ pub fn contract() -> Contract {
                 topic: t.as_str(),
                 payload: t.payload(),
                 history_size: t.history_size(),
+                subscriber_max_buffer_size: t.max_buffer(),
             })
             .collect(),
         wake: Wake::ALL
@@ -330,6 +348,7 @@ pub fn contract() -> Contract {
             buffer("controller_state", services::CONTROLLER_STATE_BUFFER),
             buffer("plant_torque", services::PLANT_TORQUE_BUFFER),
             buffer("monitor", services::MONITOR_BUFFER),
+            buffer("monitor_batch", services::MONITOR_BATCH_BUFFER),
             buffer("control", services::CONTROL_HISTORY),
         ],
     };
@@ -403,6 +422,12 @@ mod tests {
             ("CycleStamps", size_of::<CycleStamps>())
         );
         assert_eq!(layout("CycleStamps").type_name, None);
+        let batch = layout("TruthBatch");
+        let items = batch.fields.iter().find(|f| f.name == "items").unwrap();
+        assert_eq!(
+            (items.offset, items.ty, items.count, batch.size),
+            (8, "Truth", BATCH, 8 + BATCH * size_of::<Truth>())
+        );
         // Every payload has a type name of its own (iceoryx2 matches ports by it).
         let c = contract();
         let mut names: Vec<_> = c.types.iter().filter_map(|t| t.type_name).collect();

@@ -11,7 +11,7 @@ pub mod services;
 
 /// Version of the message contract: bumped whenever a payload's layout or meaning
 /// changes. Every announcement carries it, and a process refuses a peer of another one.
-pub const CONTRACT_VERSION: u32 = 4;
+pub const CONTRACT_VERSION: u32 = 5;
 
 /// Joints a message can carry: enough for a 7-axis arm. Unused entries are zero.
 pub const MAX_DOF: usize = 7;

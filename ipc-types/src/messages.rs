@@ -152,6 +152,77 @@ pub struct Announce {
     pub cycles: u64,
 }
 
+/// Cycles a lockstep batch of the monitoring streams holds at most: the monitor pays one
+/// receive per batch instead of one per cycle, which on two cores is what it costs the
+/// loop most (each receive contends for the queue's cache line with the sender).
+pub const BATCH: usize = 32;
+
+/// Up to [`BATCH`] consecutive messages of one monitoring stream in one sample: in
+/// lockstep the plant sends its truths as [`TruthBatch`]es and the built-in controller
+/// its telemetry as [`TelemetryBatch`]es (real time sends them one by one, at once).
+/// `items[..len]` are used, in the order they were sent; the rest are zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct Batch<T> {
+    /// Messages used, 1 to [`BATCH`].
+    pub len: u32,
+    pub _reserved: u32,
+    pub items: [T; BATCH],
+}
+
+/// Truths of up to [`BATCH`] cycles (plant -> monitor, lockstep).
+pub type TruthBatch = Batch<Truth>;
+/// Telemetry of up to [`BATCH`] cycles (controller -> monitor, lockstep).
+pub type TelemetryBatch = Batch<Telemetry>;
+
+// SAFETY: `Batch` is `#[repr(C)]`, self-contained and without pointers, like its items;
+// each instance has its own unique name, as the derive would give a non-generic type.
+unsafe impl ZeroCopySend for TruthBatch {
+    unsafe fn type_name() -> &'static str {
+        "hil::TruthBatch"
+    }
+}
+// SAFETY: as for `TruthBatch`.
+unsafe impl ZeroCopySend for TelemetryBatch {
+    unsafe fn type_name() -> &'static str {
+        "hil::TelemetryBatch"
+    }
+}
+
+impl<T: Copy + Default> Default for Batch<T> {
+    fn default() -> Self {
+        Batch {
+            len: 0,
+            _reserved: 0,
+            items: [T::default(); BATCH],
+        }
+    }
+}
+
+impl<T: Copy> Batch<T> {
+    /// The messages used, in order (a `len` beyond [`BATCH`] from a foreign sender is
+    /// read as a full batch, never past the end).
+    pub fn items(&self) -> &[T] {
+        &self.items[..(self.len as usize).min(BATCH)]
+    }
+
+    /// Appends `item`; `true` when the batch is now full.
+    pub fn push(&mut self, item: T) -> bool {
+        let at = (self.len as usize).min(BATCH - 1);
+        self.items[at] = item;
+        self.len = (at + 1) as u32;
+        at + 1 == BATCH
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+}
+
 /// Bits of [`State::flags`].
 pub mod plant_flags {
     /// The brake is engaged and `safe_stop` latched.
@@ -209,4 +280,33 @@ pub struct EventRecord {
     pub kind: EventKind,
     pub source: Process,
     pub value: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A batch fills in order, says when it is full, and never reads past its end.
+    #[test]
+    fn a_batch_fills_in_order_and_reads_only_what_it_holds() {
+        let mut batch = TruthBatch::default();
+        assert!(batch.is_empty() && batch.items().is_empty());
+        for seq in 0..BATCH as u64 {
+            let full = batch.push(Truth {
+                seq,
+                ..Truth::default()
+            });
+            assert_eq!(full, seq + 1 == BATCH as u64);
+        }
+        let seqs: Vec<u64> = batch.items().iter().map(|t| t.seq).collect();
+        assert_eq!(seqs, (0..BATCH as u64).collect::<Vec<_>>());
+        batch.clear();
+        assert!(batch.items().is_empty());
+        batch.len = u32::MAX;
+        assert_eq!(
+            batch.items().len(),
+            BATCH,
+            "a bad length reads a full batch only"
+        );
+    }
 }

@@ -7,6 +7,9 @@ pub const MAX_RUN_ID_LEN: usize = 48;
 /// Samples the monitor's subscribers can queue. At 10 kHz that is 1.6 s of slack, far
 /// above the 5-10 ms drain gaps measured on a loaded 2-core machine.
 pub const MONITOR_BUFFER: usize = 16_384;
+/// Batches the monitor's batch subscribers can queue: the same cycles as
+/// [`MONITOR_BUFFER`], [`crate::messages::BATCH`] to a sample.
+pub const MONITOR_BATCH_BUFFER: usize = MONITOR_BUFFER / crate::messages::BATCH;
 /// States the controller can queue: it answers them in order, so after a stall the
 /// queued ones are answered late and the plant rejects them as stale.
 pub const CONTROLLER_STATE_BUFFER: usize = 4;
@@ -41,17 +44,27 @@ pub struct DeliveryQos {
     pub safe_overflow: bool,
     /// ... or makes the publisher retry until the sample is delivered.
     pub retry_until_delivered: bool,
+    /// Cycles the plant's truths and the controller's telemetry are sent in at once: 1
+    /// sends each at once on `truth` and `telemetry`; more sends up to this many in one
+    /// sample on `truth.batch` and `telemetry.batch`.
+    pub monitor_batch: usize,
 }
 
 /// Lockstep: nothing may be lost, a full monitor queue makes the sender wait.
+/// Its monitoring streams travel in batches: nothing waits for them, and the monitor's
+/// per-sample cost was the largest part of what it cost the loop.
 pub const LOCKSTEP_DELIVERY: DeliveryQos = DeliveryQos {
     safe_overflow: false,
     retry_until_delivered: true,
+    monitor_batch: crate::messages::BATCH,
 };
 /// Real time: the loop never waits for the monitor; a full queue drops (counted as lost).
+/// Each cycle's truth and telemetry go out at once, so the monitor and a live view see
+/// a fault the cycle it happens.
 pub const REALTIME_DELIVERY: DeliveryQos = DeliveryQos {
     safe_overflow: true,
     retry_until_delivered: false,
+    monitor_batch: 1,
 };
 
 /// The pub-sub topics of a run, in data-path order.
@@ -65,6 +78,11 @@ pub enum Topic {
     Truth,
     /// controller -> monitor
     Telemetry,
+    /// plant -> monitor in lockstep: truths in batches
+    TruthBatch,
+    /// controller -> monitor in lockstep: telemetry in batches (a controller may also
+    /// send it one by one on `Telemetry`)
+    TelemetryBatch,
     /// plant, controller, supervisor -> monitor
     Events,
     /// everyone -> everyone: hello, goodbye, run end
@@ -72,11 +90,13 @@ pub enum Topic {
 }
 
 impl Topic {
-    pub const ALL: [Topic; 6] = [
+    pub const ALL: [Topic; 8] = [
         Topic::State,
         Topic::Torque,
         Topic::Truth,
         Topic::Telemetry,
+        Topic::TruthBatch,
+        Topic::TelemetryBatch,
         Topic::Events,
         Topic::Control,
     ];
@@ -88,6 +108,8 @@ impl Topic {
             Topic::Torque => "Torque",
             Topic::Truth => "Truth",
             Topic::Telemetry => "Telemetry",
+            Topic::TruthBatch => "TruthBatch",
+            Topic::TelemetryBatch => "TelemetryBatch",
             Topic::Events => "Event",
             Topic::Control => "Announce",
         }
@@ -103,12 +125,23 @@ impl Topic {
         }
     }
 
+    /// The most samples a subscriber of this topic may queue (the service's setting):
+    /// a batch holds many cycles, so its queue is that much shorter.
+    pub fn max_buffer(self) -> usize {
+        match self {
+            Topic::TruthBatch | Topic::TelemetryBatch => MONITOR_BATCH_BUFFER,
+            _ => MONITOR_BUFFER,
+        }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             Topic::State => "state",
             Topic::Torque => "torque",
             Topic::Truth => "truth",
             Topic::Telemetry => "telemetry",
+            Topic::TruthBatch => "truth.batch",
+            Topic::TelemetryBatch => "telemetry.batch",
             Topic::Events => "events",
             Topic::Control => "control",
         }

@@ -8,9 +8,11 @@ it, before any port is opened. `type_name()` is the name iceoryx2 matches ports 
 import ctypes
 
 #: The contract version these mirrors were written for.
-CONTRACT_VERSION = 4
+CONTRACT_VERSION = 5
 #: Joint lanes of every joint vector (unused lanes are zero).
 MAX_DOF = 7
+#: Cycles a lockstep batch of truths or telemetry holds at most.
+BATCH = 32
 
 u32 = ctypes.c_uint32
 u64 = ctypes.c_uint64
@@ -101,6 +103,22 @@ class Telemetry(_Payload):
     ]
 
 
+class TruthBatch(_Payload):
+    """Up to BATCH truths, `items[:len]` (plant -> monitor, lockstep)."""
+
+    TYPE_NAME = "hil::TruthBatch"
+    _fields_ = [("len", u32), ("_reserved", u32), ("items", Truth * BATCH)]
+
+
+class TelemetryBatch(_Payload):
+    """Up to BATCH telemetry samples, `items[:len]`. A controller may send these in
+    lockstep on `telemetry.batch` instead of one by one on `telemetry`; this client
+    sends one by one."""
+
+    TYPE_NAME = "hil::TelemetryBatch"
+    _fields_ = [("len", u32), ("_reserved", u32), ("items", Telemetry * BATCH)]
+
+
 class Event(_Payload):
     TYPE_NAME = "hil::Event"
     _fields_ = [
@@ -129,5 +147,15 @@ class Announce(_Payload):
 #: Every mirror, by its contract name.
 MIRRORS = {
     cls.__name__: cls
-    for cls in (CycleStamps, State, Torque, Truth, Telemetry, Event, Announce)
+    for cls in (
+        CycleStamps,
+        State,
+        Torque,
+        Truth,
+        Telemetry,
+        TruthBatch,
+        TelemetryBatch,
+        Event,
+        Announce,
+    )
 }

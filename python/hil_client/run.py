@@ -82,7 +82,7 @@ class Run:
                     .max_subscribers(s["max_subscribers"])
                     .max_nodes(s["max_nodes"])
                     .history_size(layout["history_size"])
-                    .subscriber_max_buffer_size(s["subscriber_max_buffer_size"])
+                    .subscriber_max_buffer_size(layout["subscriber_max_buffer_size"])
                     .subscriber_max_borrowed_samples(s["subscriber_max_borrowed_samples"])
                     .enable_safe_overflow(self.delivery["safe_overflow"])
                     .open_or_create()), layout

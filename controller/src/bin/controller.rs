@@ -2,7 +2,7 @@
 //! plant's states over iceoryx2; between states it watches the plant (run end, death,
 //! silence). It never sees the plant's ground truth.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Parser;
 use controller::{Controller, ControllerNode, registry};
 use ipc_types::messages::{AnnounceKind, EventKind, Process, State};
@@ -73,7 +73,10 @@ fn run(args: ControllerArgs) -> Result<()> {
     let (cpu0, wall0) = (process_cpu_ns(), now_ns());
     let (end, answered) = serve.run(&mut node, &mut port, &mut watch)?;
 
+    // Telemetry first: the monitor takes the goodbye to mean every cycle's has come.
+    let flushed = port.flush();
     let _ = port.control.say(AnnounceKind::Goodbye, answered);
+    flushed.context("sending the last telemetry")?;
     let end = match end {
         ServeEnd::Stopped(reason) => reason,
         ServeEnd::Closed => "the plant closed the stream".to_string(),

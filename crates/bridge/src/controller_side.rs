@@ -20,6 +20,7 @@ use ipc_types::services::{CONTROL_HISTORY, PLANT_TORQUE_BUFFER, Wake};
 use runtime::clock::now_ns;
 use runtime::link::{Link, Pub, Sub, publish, receive};
 use runtime::namespace::PeerState;
+use runtime::transport::monitoring::Incoming;
 use runtime::two_host::BridgeArgs;
 use runtime::wait::{WaitStrategy, Waited, Waiter};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -124,7 +125,9 @@ pub fn run(args: &BridgeArgs, me: Identity, delays: Vec<crate::delay::Window>) -
     // has heard us, and nothing it sends may find this side without its publishers.
     let link_ts = local::open(run_id, args.run.mode.delivery())?;
     let torques: Sub<Torque, Ts> = link_ts.subscriber(PLANT_TORQUE_BUFFER)?;
-    let telemetry: Sub<Telemetry, Ts> = link_ts.subscriber(1024)?;
+    // In lockstep the controller batches its telemetry; the far side's monitor gets it
+    // one by one (the network carries frames, not batches).
+    let telemetry: Incoming<Telemetry, Ts> = Incoming::open(&link_ts, 1024, true)?;
     let control_in: Sub<Announce, Ts> = link_ts.subscriber(CONTROL_HISTORY)?;
     let events_in: Sub<Event, Ts> = link_ts.subscriber(1024)?;
     let events = Arc::new(BridgeEvents::new(&link_ts, me.rate_hz)?);
@@ -200,7 +203,7 @@ fn forward(
     inbound: &Inbound,
     events: &BridgeEvents,
     torques: &Sub<Torque, Ts>,
-    telemetry: &Sub<Telemetry, Ts>,
+    telemetry: &Incoming<Telemetry, Ts>,
     control_in: &Sub<Announce, Ts>,
     events_in: &Sub<Event, Ts>,
     waiter: &Waiter<Ts>,
@@ -233,9 +236,9 @@ fn forward(
             Waited::TimedOut | Waited::Closed => {}
         }
         // Telemetry before announcements: the goodbye must follow the last cycle's.
-        while let Some(m) = receive(telemetry)? {
-            wire.send(&Frame::Telemetry(m));
-        }
+        telemetry.drain(|m| {
+            wire.send(&Frame::Telemetry(*m));
+        })?;
         while let Some(a) = receive(control_in)? {
             if a.process == Process::Controller as u32 {
                 wire.send(&Frame::Announce(a));

@@ -13,7 +13,9 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use ipc_types::messages::{Announce, Event, State, Telemetry, Torque, Truth};
+use ipc_types::messages::{
+    Announce, Event, State, Telemetry, TelemetryBatch, Torque, Truth, TruthBatch,
+};
 use ipc_types::messages::{AnnounceKind, EventKind, Process};
 use ipc_types::services::{self, Topic, Wake};
 use std::fmt::Debug;
@@ -61,7 +63,8 @@ macro_rules! on_topic {
     };
 }
 on_topic!(State => State, Torque => Torque, Truth => Truth, Telemetry => Telemetry,
-          Event => Events, Announce => Control);
+          TruthBatch => TruthBatch, TelemetryBatch => TelemetryBatch, Event => Events,
+          Announce => Control);
 
 /// One process's (or thread's) connection to a run.
 pub struct Link<S: Service = Ipc> {
@@ -107,6 +110,12 @@ impl<S: Service> Link<S> {
         &self.run_id
     }
 
+    /// Cycles of truth and telemetry sent in one sample in this run's mode (1: each at
+    /// once, on the per-cycle topics).
+    pub fn monitor_batch(&self) -> usize {
+        self.delivery.qos().monitor_batch
+    }
+
     fn service_name(&self, topic: &str) -> Result<ServiceName> {
         ServiceName::new(&services::service_name(&self.run_id, topic))
             .map_err(|e| anyhow!("bad service name for topic {topic}: {e:?}"))
@@ -123,7 +132,7 @@ impl<S: Service> Link<S> {
             .max_subscribers(services::MAX_SUBSCRIBERS)
             .max_nodes(services::MAX_NODES)
             .history_size(T::TOPIC.history_size())
-            .subscriber_max_buffer_size(services::MONITOR_BUFFER)
+            .subscriber_max_buffer_size(T::TOPIC.max_buffer())
             .subscriber_max_borrowed_samples(services::SUBSCRIBER_MAX_BORROWED_SAMPLES)
             .enable_safe_overflow(self.delivery.qos().safe_overflow)
             .open_or_create()
@@ -304,13 +313,16 @@ mod tests {
     #[test]
     fn every_message_travels_on_the_topic_the_contract_names() {
         fn check<T: Message>() {
-            let rust_name = std::any::type_name::<T>().rsplit("::").next().unwrap();
-            assert_eq!(T::TOPIC.payload(), rust_name, "{:?}", T::TOPIC);
+            // SAFETY: reading the name has no precondition.
+            let name = unsafe { <T as ZeroCopySend>::type_name() };
+            assert_eq!(Some(T::TOPIC.payload()), name.strip_prefix("hil::"));
         }
         check::<State>();
         check::<Torque>();
         check::<Truth>();
         check::<Telemetry>();
+        check::<TruthBatch>();
+        check::<TelemetryBatch>();
         check::<Event>();
         check::<Announce>();
     }

@@ -7,6 +7,7 @@
 //! until the peers' ports are connected: a sample sent before its subscriber exists is
 //! lost), the announcements (hello, started, run end, goodbye) and the clean end.
 
+use super::monitoring::{Incoming, Outgoing};
 use super::{ControllerPort, PlantPort, stamp};
 use crate::clock::now_ns;
 use crate::link::{self, Link, Pub, Sub, publish, receive, receive_with};
@@ -19,7 +20,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use ipc_types::CONTRACT_VERSION;
 use ipc_types::messages::{
-    Announce, AnnounceKind, Event, EventKind, Process, State, Telemetry, Torque, Truth,
+    Announce, AnnounceKind, Event, EventKind, Process, State, Telemetry, Torque, Truth, TruthBatch,
     torque_flags,
 };
 use ipc_types::services::{CONTROL_HISTORY, CONTROLLER_STATE_BUFFER, PLANT_TORQUE_BUFFER, Wake};
@@ -137,7 +138,7 @@ impl<S: Service> Control<S> {
 /// The plant's ports.
 pub struct IoxPlantPort<S: Service = link::Ipc> {
     state: Preloaned<State, S>,
-    truth: Pub<Truth, S>,
+    truth: Outgoing<Truth, S>,
     events: Pub<Event, S>,
     torque: Sub<Torque, S>,
     control: Control<S>,
@@ -157,7 +158,7 @@ where
     pub fn open(link: &Link<S>, wait: WaitConfig) -> Result<Self> {
         Ok(IoxPlantPort {
             state: Preloaned::new(link.publisher()?),
-            truth: link.publisher()?,
+            truth: Outgoing::open(link)?,
             events: link.publisher()?,
             torque: link.subscriber(PLANT_TORQUE_BUFFER)?,
             control: Control::open(link, Process::Plant, link::instance_id())?,
@@ -222,22 +223,30 @@ where
             Ok(link.publishers_of::<Torque>()? >= 1 && link.subscribers_of::<State>()? >= 1)
         })?;
         if monitors > 0 {
+            let batched = self.truth.batch() > 1;
             link.wait_until("the monitor", timeout, || {
-                Ok(link.subscribers_of::<Truth>()? >= 1 && link.subscribers_of::<Event>()? >= 1)
+                let truths = if batched {
+                    link.subscribers_of::<TruthBatch>()?
+                } else {
+                    link.subscribers_of::<Truth>()?
+                };
+                Ok(truths >= 1 && link.subscribers_of::<Event>()? >= 1)
             })?;
         }
         Ok(())
     }
 
-    /// Announces the end (`cycles` run), then waits until the controller and the
-    /// `peers` said goodbye or are gone: samples of a publisher that has left can no
-    /// longer be read, so leaving at once would cut the monitor's last cycles.
+    /// Sends the truths a batch still holds, announces the end (`cycles` run), then
+    /// waits until the controller and the `peers` said goodbye or are gone: samples of a
+    /// publisher that has left can no longer be read, so leaving at once would cut the
+    /// monitor's last cycles.
     pub fn finish(
         &mut self,
         cycles: u64,
         peers: &[Process],
         alive: impl Fn(Process) -> Result<bool>,
     ) -> Result<()> {
+        self.truth.flush()?;
         self.control.say(AnnounceKind::RunEnd, cycles)?;
         let mut waiting: Vec<Process> = peers.to_vec();
         let start = Instant::now();
@@ -312,7 +321,7 @@ where
     }
 
     fn send_truth(&mut self, truth: &Truth) -> Result<()> {
-        publish(&self.truth, *truth)
+        self.truth.send(truth)
     }
 
     fn send_event(&mut self, event: &Event) -> Result<()> {
@@ -336,7 +345,7 @@ where
 pub struct IoxControllerPort<S: Service = link::Ipc> {
     states: Sub<State, S>,
     torque: Preloaned<Torque, S>,
-    telemetry: Pub<Telemetry, S>,
+    telemetry: Outgoing<Telemetry, S>,
     events: Pub<Event, S>,
     pub control: Control<S>,
     /// The plant's wake-up for the last torque sent, until the next state comes.
@@ -354,7 +363,7 @@ where
         let port = IoxControllerPort {
             states: link.subscriber(CONTROLLER_STATE_BUFFER)?,
             torque: Preloaned::new(link.publisher()?),
-            telemetry: link.publisher()?,
+            telemetry: Outgoing::open(link)?,
             events: link.publisher()?,
             control: Control::open(link, Process::Controller, instance_id)?,
             torque_ready: OwedWake::new(link.notifier(Wake::TorqueReady)?, wait.strategy),
@@ -371,6 +380,12 @@ where
     /// The plant's wake-ups owed after each torque, sent and skipped.
     pub fn wake_ups(&self) -> crate::reports::WakeUps {
         self.torque_ready.counts()
+    }
+
+    /// Sends the telemetry a batch still holds: before saying goodbye, so the monitor
+    /// has the last cycles' before it hears the controller is done.
+    pub fn flush(&mut self) -> Result<()> {
+        self.telemetry.flush()
     }
 
     /// The hybrid wait's early wake-up margin now (ns).
@@ -427,7 +442,7 @@ where
         stamp(answered, now_ns());
         self.torque.send(answered.torque)?;
         self.torque_ready.owe();
-        publish(&self.telemetry, answered.telemetry)
+        self.telemetry.send(&answered.telemetry)
     }
 }
 
@@ -442,8 +457,8 @@ pub fn alive(link: &Link, process: Process) -> Result<bool> {
 /// well made every torque a second delivery on the loop's critical hop (0.5 us of its
 /// 1.5 us median at 1 kHz).
 pub struct IoxTapPort<S: Service = link::Ipc> {
-    truths: Sub<Truth, S>,
-    telemetry: Sub<Telemetry, S>,
+    truths: Incoming<Truth, S>,
+    telemetry: Incoming<Telemetry, S>,
     events: Sub<Event, S>,
     pub control: Control<S>,
 }
@@ -459,8 +474,10 @@ impl<S: Service> IoxTapPort<S> {
     /// Subscribes to the streams as `process` (the monitor).
     pub fn open(link: &Link<S>, process: Process, buffer: usize) -> Result<Self> {
         let port = IoxTapPort {
-            truths: link.subscriber(buffer)?,
-            telemetry: link.subscriber(buffer)?,
+            truths: Incoming::open(link, buffer, false)?,
+            // In lockstep a controller of another language may send its telemetry one
+            // by one: the monitor takes both.
+            telemetry: Incoming::open(link, buffer, true)?,
             events: link.subscriber(buffer)?,
             control: Control::open(link, process, link::instance_id())?,
         };
@@ -474,20 +491,19 @@ impl<S: Service> IoxTapPort<S> {
         tap: &mut impl super::Tap,
         mut announced: impl FnMut(&Announce),
     ) -> Result<Drained> {
-        let mut drained = Drained::default();
         // By reference: the tap copies what it keeps, once.
-        while receive_with(&self.truths, |t| {
+        let truths = self.truths.drain(|t| {
             tap.state(&t.state);
             tap.truth(t)
-        })? {
-            drained.plant_data = true;
-        }
-        while receive_with(&self.telemetry, |m| tap.telemetry(m))? {}
+        })?;
+        self.telemetry.drain(|m| tap.telemetry(m))?;
         while receive_with(&self.events, |e| tap.event(e))? {}
         while let Some(a) = self.control.next()? {
             announced(&a);
         }
-        Ok(drained)
+        Ok(Drained {
+            plant_data: truths > 0,
+        })
     }
 }
 
@@ -498,8 +514,8 @@ impl<S: Service> IoxTapPort<S> {
 pub struct IoxViewPort<S: Service = link::Ipc> {
     states: Sub<State, S>,
     torques: Sub<Torque, S>,
-    truths: Sub<Truth, S>,
-    telemetry: Sub<Telemetry, S>,
+    truths: Incoming<Truth, S>,
+    telemetry: Incoming<Telemetry, S>,
     events: Sub<Event, S>,
 }
 
@@ -508,8 +524,8 @@ impl<S: Service> IoxViewPort<S> {
         Ok(IoxViewPort {
             states: link.subscriber(buffer)?,
             torques: link.subscriber(buffer)?,
-            truths: link.subscriber(buffer)?,
-            telemetry: link.subscriber(buffer)?,
+            truths: Incoming::open(link, buffer, false)?,
+            telemetry: Incoming::open(link, buffer, true)?,
             events: link.subscriber(buffer)?,
         })
     }
@@ -525,14 +541,8 @@ impl<S: Service> IoxViewPort<S> {
             tap.torque(&t);
             n += 1;
         }
-        while let Some(t) = receive(&self.truths)? {
-            tap.truth(&t);
-            n += 1;
-        }
-        while let Some(m) = receive(&self.telemetry)? {
-            tap.telemetry(&m);
-            n += 1;
-        }
+        n += self.truths.drain(|t| tap.truth(t))?;
+        n += self.telemetry.drain(|m| tap.telemetry(m))?;
         while let Some(e) = receive(&self.events)? {
             tap.event(&e);
             n += 1;

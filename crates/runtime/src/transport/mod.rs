@@ -8,10 +8,12 @@
 //! - [`direct`]: the controller called in place, in the plant's thread: the in-process
 //!   runner, equal to a three-process lockstep run by construction.
 //! - [`uds`]: a Unix-domain socket carrying the messages' bytes (a baseline).
+//! - [`monitoring`]: the truth and telemetry streams over iceoryx2, one by one or batched.
 //! - [`tapped`]: any plant port, with a [`Tap`] watching what passes through it.
 
 pub mod direct;
 pub mod iceoryx;
+pub mod monitoring;
 pub mod tapped;
 pub mod uds;
 
