@@ -477,6 +477,15 @@ mod tests {
         for w in &c.services.wake {
             assert!(c.services.topics.iter().any(|t| t.topic == w.announces));
         }
+        // A batch topic queues the same cycles as a one-by-one topic, in fewer samples.
+        let buffer = |name: &str| {
+            let t = c.services.topics.iter().find(|t| t.topic == name).unwrap();
+            t.subscriber_max_buffer_size
+        };
+        assert_eq!(buffer("truth.batch") * BATCH, buffer("truth"));
+        assert_eq!(buffer("telemetry.batch") * BATCH, buffer("telemetry"));
+        let lockstep = c.services.delivery.iter().find(|d| d.mode == "lockstep");
+        assert_eq!(lockstep.unwrap().monitor_batch, BATCH);
         assert_eq!(c.services.service_name, "hil/{run_id}/{topic}");
         assert_eq!(c.services.prefix, "hil_{run_id}_");
     }
