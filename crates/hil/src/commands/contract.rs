@@ -62,10 +62,10 @@ fn table() -> String {
         c.services.service_name, c.services.prefix
     );
     for t in &c.services.topics {
-        let _ = writeln!(out, "  {:<10} {}", t.topic, t.payload);
+        let _ = writeln!(out, "  {:<16} {}", t.topic, t.payload);
     }
     for w in &c.services.wake {
-        let _ = writeln!(out, "  {:<10} event, announces {}", w.name, w.announces);
+        let _ = writeln!(out, "  {:<16} event, announces {}", w.name, w.announces);
     }
     out
 }
