@@ -383,7 +383,7 @@ where
     }
 
     /// Sends the telemetry a batch still holds: before saying goodbye, so the monitor
-    /// has the last cycles' before it hears the controller is done.
+    /// has the last cycles' telemetry before it hears the controller is done.
     pub fn flush(&mut self) -> Result<()> {
         self.telemetry.flush()
     }
