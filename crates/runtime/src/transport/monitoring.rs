@@ -4,7 +4,7 @@
 //! instead of one per cycle. The run's delivery decides ([`Link::monitor_batch`]).
 
 use crate::link::{Link, Message, Pub, Sub, publish, receive_with};
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use iceoryx2::prelude::*;
 use ipc_types::messages::{BATCH, Batch};
 
@@ -66,13 +66,7 @@ where
         if pending.is_empty() {
             return Ok(());
         }
-        let sample = publisher
-            .loan_uninit()
-            .map_err(|e| anyhow!("cannot loan a {} sample: {e:?}", Batch::<T>::TOPIC.as_str()))?;
-        sample
-            .write_payload(**pending)
-            .send()
-            .map_err(|e| anyhow!("cannot send {}: {e:?}", Batch::<T>::TOPIC.as_str()))?;
+        publish(publisher, **pending)?;
         pending.clear();
         Ok(())
     }
