@@ -158,19 +158,21 @@ impl Joiner {
                 return;
             }
             let give_up = flushing || newest.saturating_sub(n) >= self.lag;
-            let slot = self.ring[n as usize % RING];
+            // By reference: a slot is 1 KiB, and this runs for every cycle.
+            let slot = &self.ring[n as usize % RING];
             let here = slot.seq == n;
+            let (reference, dof) = (&self.reference, self.dof);
             match (
-                here.then_some(slot.state).flatten(),
-                here.then_some(slot.truth).flatten(),
-                here.then_some(slot.telemetry).flatten(),
+                here.then_some(slot.state.as_ref()).flatten(),
+                here.then_some(slot.truth.as_ref()).flatten(),
+                here.then_some(slot.telemetry.as_ref()).flatten(),
             ) {
                 (Some(state), Some(truth), Some(telemetry)) => {
-                    emit(&self.record(&state, &truth, Some(&telemetry)), true)
+                    emit(&record(reference, dof, state, truth, Some(telemetry)), true)
                 }
                 (Some(state), Some(truth), None) if give_up => {
+                    emit(&record(reference, dof, state, truth, None), false);
                     self.without_telemetry += 1;
-                    emit(&self.record(&state, &truth, None), false)
                 }
                 // Lost state or truth (already counted as a gap): skip the cycle.
                 (None, _, _) | (_, None, _) if give_up => {}
@@ -179,18 +181,24 @@ impl Joiner {
             self.next = Some(n + 1);
         }
     }
+}
 
-    /// The record of a cycle; without telemetry, `qd` and `e1` come from the reference.
-    fn record(&self, state: &State, truth: &Truth, telemetry: Option<&Telemetry>) -> CycleRecord {
-        let mut r = CycleRecord::from_messages(state, truth, telemetry);
-        if telemetry.is_none() {
-            for (j, signal) in self.reference.iter().enumerate().take(self.dof) {
-                r.qd[j] = signal.value(state.t);
-                r.e1[j] = r.qd[j] - state.q[j];
-            }
+/// The record of a cycle; without telemetry, `qd` and `e1` come from the reference.
+fn record(
+    reference: &[Signal],
+    dof: usize,
+    state: &State,
+    truth: &Truth,
+    telemetry: Option<&Telemetry>,
+) -> CycleRecord {
+    let mut r = CycleRecord::from_messages(state, truth, telemetry);
+    if telemetry.is_none() {
+        for (j, signal) in reference.iter().enumerate().take(dof) {
+            r.qd[j] = signal.value(state.t);
+            r.e1[j] = r.qd[j] - state.q[j];
         }
-        r
     }
+    r
 }
 
 #[cfg(test)]

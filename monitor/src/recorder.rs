@@ -62,7 +62,7 @@ impl Sink {
         if record.cycle.is_multiple_of(self.decimation) {
             self.records.push(*record);
         }
-        if let Some(writer) = &self.writer {
+        if let Some(writer) = &mut self.writer {
             let _ = writer.send(RecordItem::Cycle(*record));
         }
     }
@@ -105,6 +105,9 @@ impl Recorder {
         let sink = &mut self.sink;
         self.joiner
             .emit(false, |record, complete| sink.take(record, complete));
+        if let Some(writer) = &mut self.sink.writer {
+            writer.hand_off_if_due();
+        }
     }
 
     /// Joins and takes everything still pending (end of run, or the plant is gone).
@@ -184,7 +187,7 @@ impl Tap for Recorder {
         let Some(record) = event.record() else {
             return;
         };
-        if let Some(writer) = &self.sink.writer {
+        if let Some(writer) = &mut self.sink.writer {
             let _ = writer.send(RecordItem::Event(record));
         }
         if self.events.len() < MAX_EVENTS {

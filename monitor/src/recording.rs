@@ -21,12 +21,11 @@ pub use read::{
 };
 
 use crate::record::{CycleRecord, EventRecord};
-use crossbeam::channel::{self, Receiver, RecvTimeoutError, Sender, TrySendError};
+use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -36,7 +35,7 @@ use std::time::{Duration, Instant};
 /// 4: the segment's end no longer counts torques (the monitor does not receive them).
 pub const RECORDING_FORMAT_VERSION: u32 = 4;
 const MAGIC: &[u8; 8] = b"SMDOBREC";
-/// How long written items may sit in the BufWriter while the channel is idle.
+/// How long encoded items may wait on the caller's side before the writer gets them.
 const FLUSH_INTERVAL: Duration = Duration::from_millis(50);
 
 /// The file name of segment `n` of a run.
@@ -69,6 +68,8 @@ pub enum RecordingError {
         offset: u64,
         reason: String,
     },
+    #[error("{path}: an item of {bytes} bytes is too large to record")]
+    TooLarge { path: PathBuf, bytes: usize },
     #[error("recording encode: {0}")]
     Encode(#[from] bincode::error::EncodeError),
     #[error("recording writer thread panicked")]
@@ -120,9 +121,9 @@ impl SegmentEnd {
     }
 }
 
-/// The item was not recorded: the channel was full (or the writer thread stopped
-/// after an I/O error, which [`RecordingWriter::finish`] reports). It is counted in
-/// [`RecordingWriter::dropped`].
+/// The item was not recorded: the writer thread is behind by the writer's whole
+/// capacity (or it stopped after an I/O error, which [`RecordingWriter::finish`]
+/// reports). It is counted in [`RecordingWriter::dropped`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("recording channel full: item dropped")]
 pub struct Full;
@@ -138,16 +139,53 @@ pub struct RecordingStats {
     pub bytes: u64,
 }
 
-/// Hands items to a background writer thread through a bounded channel.
+/// Items a block holds before it goes to the writer thread (about 70 KiB of cycles).
+const BLOCK_ITEMS: u64 = 256;
+
+/// Frames encoded on the caller's thread, handed to the writer thread whole: the
+/// writer only writes bytes, and the caller pays one channel operation per block
+/// rather than per cycle (at lockstep's rates the per-item hand-off, and copying each
+/// 1 KiB record into and out of the channel, cost more than the encoding).
+#[derive(Default)]
+struct Block {
+    bytes: Vec<u8>,
+    cycles: u64,
+    events: u64,
+    /// When its first item came: a block older than `FLUSH_INTERVAL` is handed off.
+    since: Option<Instant>,
+}
+
+impl Block {
+    fn items(&self) -> u64 {
+        self.cycles + self.events
+    }
+}
+
+/// Encodes items into blocks of frames and hands them to a background writer thread
+/// through a bounded channel.
 pub struct RecordingWriter {
-    tx: Option<Sender<RecordItem>>,
+    tx: Option<Sender<Block>>,
+    /// Written blocks' buffers, back from the writer thread for reuse (a fresh buffer
+    /// per block would fault in and zero new pages every few hundred cycles).
+    spare: Receiver<Vec<u8>>,
     handle: Option<JoinHandle<Result<RecordingStats, RecordingError>>>,
-    dropped: AtomicU64,
+    pending: Block,
+    /// Items the writer may be behind by before items are dropped.
+    capacity: u64,
+    /// A block is handed off when it holds this many items.
+    block_items: u64,
+    /// Payload scratch (reused: no allocation per item).
+    payload: Vec<u8>,
+    dropped: u64,
+    /// An item that could not be encoded (reported by `finish`).
+    error: Option<RecordingError>,
+    path: PathBuf,
 }
 
 impl RecordingWriter {
-    /// Creates the file, writes the header, and starts the writer thread with a
-    /// channel of `capacity` items (size it for the longest drain gap of the caller).
+    /// Creates the file, writes the header, and starts the writer thread; the writer may
+    /// fall `capacity` items behind (size it for the longest stall of the disk) before
+    /// items are dropped.
     pub fn spawn(
         path: PathBuf,
         header: RecordingHeader,
@@ -164,57 +202,117 @@ impl RecordingWriter {
             path: path.clone(),
             source,
         };
-        let file = File::create(&path).map_err(io_err)?;
-        let mut out = FrameWriter {
-            w: BufWriter::with_capacity(1 << 16, file),
-            buf: Vec::new(),
-            frame: Vec::new(),
-            bytes: 0,
-        };
-        out.raw(MAGIC).map_err(io_err)?;
-        out.raw(&RECORDING_FORMAT_VERSION.to_le_bytes())
-            .map_err(io_err)?;
-        out.frame(&header, &path)?;
-        out.w.flush().map_err(io_err)?;
+        let mut file = File::create(&path).map_err(io_err)?;
+        let mut start = Vec::new();
+        start.extend_from_slice(MAGIC);
+        start.extend_from_slice(&RECORDING_FORMAT_VERSION.to_le_bytes());
+        let mut payload = Vec::new();
+        encode_frame(&mut start, &mut payload, &header, &path)?;
+        file.write_all(&start).map_err(io_err)?;
 
-        let (tx, rx) = channel::bounded(capacity.max(1));
+        let capacity = capacity.max(1) as u64;
+        let block_items = BLOCK_ITEMS.min(capacity);
+        let blocks = capacity.div_ceil(block_items) as usize;
+        let (tx, rx) = channel::bounded(blocks);
+        let (spare_tx, spare) = channel::bounded(blocks + 1);
+        let bytes = start.len() as u64;
+        let thread_path = path.clone();
         let handle = std::thread::Builder::new()
             .name("recording-writer".into())
-            .spawn(move || write_loop(rx, out, path))
+            .spawn(move || write_loop(rx, spare_tx, file, bytes, thread_path))
             .map_err(|source| RecordingError::Io {
                 path: PathBuf::from("<writer thread>"),
                 source,
             })?;
         Ok(RecordingWriter {
             tx: Some(tx),
+            spare,
             handle: Some(handle),
-            dropped: AtomicU64::new(0),
+            pending: Block::default(),
+            capacity,
+            block_items,
+            payload,
+            dropped: 0,
+            error: None,
+            path,
         })
     }
 
-    /// Queues one item without blocking; a full channel drops the item and counts it.
-    pub fn send(&self, item: RecordItem) -> Result<(), Full> {
+    /// Queues one item without blocking. Items wait in the current block while the
+    /// writer thread is behind; once it is `capacity` items behind, the item is dropped
+    /// and counted.
+    pub fn send(&mut self, item: RecordItem) -> Result<(), Full> {
+        if self.pending.items() >= self.capacity && !self.hand_off() {
+            self.dropped += 1;
+            return Err(Full);
+        }
+        if let Err(e) = encode_frame(
+            &mut self.pending.bytes,
+            &mut self.payload,
+            &item,
+            &self.path,
+        ) {
+            self.error.get_or_insert(e);
+            self.dropped += 1;
+            return Err(Full);
+        }
+        self.pending.since.get_or_insert_with(Instant::now);
+        match item {
+            RecordItem::Cycle(_) => self.pending.cycles += 1,
+            RecordItem::Event(_) => self.pending.events += 1,
+            RecordItem::End(_) => {}
+        }
+        if self.pending.items() >= self.block_items {
+            self.hand_off();
+        }
+        Ok(())
+    }
+
+    /// Hands the current block to the writer thread if it has waited `FLUSH_INTERVAL`
+    /// (call it now and then: it bounds what a killed monitor loses when the load is
+    /// light).
+    pub fn hand_off_if_due(&mut self) {
+        if self
+            .pending
+            .since
+            .is_some_and(|t| t.elapsed() >= FLUSH_INTERVAL)
+        {
+            self.hand_off();
+        }
+    }
+
+    /// Hands the current block to the writer thread; false if the thread is behind
+    /// (the block stays pending) or gone (its items are counted as dropped).
+    fn hand_off(&mut self) -> bool {
         let tx = self.tx.as_ref().expect("sender lives until finish");
-        match tx.try_send(item) {
-            Ok(()) => Ok(()),
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
-                Err(Full)
+        if tx.is_full() {
+            return false;
+        }
+        let next = Block {
+            bytes: self.spare.try_recv().unwrap_or_default(),
+            ..Block::default()
+        };
+        let block = std::mem::replace(&mut self.pending, next);
+        match tx.try_send(block) {
+            Ok(()) => true,
+            Err(TrySendError::Full(block)) => {
+                self.pending = block;
+                false
+            }
+            Err(TrySendError::Disconnected(block)) => {
+                self.dropped += block.items();
+                true
             }
         }
     }
 
     /// Items dropped so far.
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.dropped
     }
 
-    /// Items queued and not yet taken by the writer thread.
-    pub fn backlog(&self) -> usize {
-        self.tx.as_ref().map_or(0, |t| t.len())
-    }
-
-    /// Closes the channel, lets the thread write everything queued, flushes and joins.
+    /// Hands off what is pending, closes the channel, lets the thread write everything
+    /// queued, and joins.
     pub fn finish(mut self) -> Result<RecordingStats, RecordingError> {
         self.join()
     }
@@ -222,27 +320,43 @@ impl RecordingWriter {
     /// [`finish`](Self::finish) after ending the segment with `end` (waiting for room in
     /// the channel: the end must not be dropped). `end.dropped` is filled in here.
     pub fn finish_with(mut self, mut end: SegmentEnd) -> Result<RecordingStats, RecordingError> {
-        end.dropped = self.dropped();
-        if let Some(tx) = &self.tx {
-            // A writer thread that already stopped reports its error from join.
-            let _ = tx.send(RecordItem::End(end));
+        end.dropped = self.dropped;
+        if let Err(e) = encode_frame(
+            &mut self.pending.bytes,
+            &mut self.payload,
+            &RecordItem::End(end),
+            &self.path,
+        ) {
+            self.error.get_or_insert(e);
         }
         self.join()
     }
 
     fn join(&mut self) -> Result<RecordingStats, RecordingError> {
-        drop(self.tx.take());
+        if let Some(tx) = self.tx.take() {
+            let block = std::mem::take(&mut self.pending);
+            // Waits for room: what is pending at the end is never dropped. A writer
+            // thread that already stopped reports its error from join.
+            if !block.bytes.is_empty()
+                && let Err(channel::SendError(block)) = tx.send(block)
+            {
+                self.dropped += block.items();
+            }
+        }
         let handle = self.handle.take().expect("joined once");
         let mut stats = handle
             .join()
             .map_err(|_| RecordingError::WriterPanicked)??;
-        stats.dropped = self.dropped();
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        stats.dropped = self.dropped;
         Ok(stats)
     }
 }
 
 impl Drop for RecordingWriter {
-    /// A writer dropped without `finish` (early return) still flushes what it has.
+    /// A writer dropped without `finish` (early return) still writes what it has.
     fn drop(&mut self) {
         if self.handle.is_some() {
             let _ = self.join();
@@ -250,82 +364,48 @@ impl Drop for RecordingWriter {
     }
 }
 
-struct FrameWriter {
-    w: BufWriter<File>,
-    /// The payload being encoded, and its frame.
-    buf: Vec<u8>,
-    frame: Vec<u8>,
-    bytes: u64,
+/// Appends `v` to `out` as one frame (`payload` is scratch for its encoding).
+fn encode_frame<T: Serialize>(
+    out: &mut Vec<u8>,
+    payload: &mut Vec<u8>,
+    v: &T,
+    path: &Path,
+) -> Result<(), RecordingError> {
+    payload.clear();
+    bincode::serde::encode_into_std_write(v, payload, bincode::config::standard())?;
+    if payload.len() > frame::MAX_FRAME as usize {
+        return Err(RecordingError::TooLarge {
+            path: path.to_path_buf(),
+            bytes: payload.len(),
+        });
+    }
+    frame::put(out, payload);
+    Ok(())
 }
 
-impl FrameWriter {
-    fn raw(&mut self, b: &[u8]) -> io::Result<()> {
-        self.w.write_all(b)?;
-        self.bytes += b.len() as u64;
-        Ok(())
-    }
-
-    fn frame<T: Serialize>(&mut self, v: &T, path: &Path) -> Result<(), RecordingError> {
-        self.buf.clear();
-        bincode::serde::encode_into_std_write(v, &mut self.buf, bincode::config::standard())?;
-        if self.buf.len() > frame::MAX_FRAME as usize {
-            return Err(RecordingError::Corrupt {
-                path: path.to_path_buf(),
-                offset: self.bytes,
-                reason: format!("item of {} bytes is too large", self.buf.len()),
-            });
-        }
-        self.frame.clear();
-        frame::put(&mut self.frame, &self.buf);
-        self.w
-            .write_all(&self.frame)
-            .map_err(|source| RecordingError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        self.bytes += self.frame.len() as u64;
-        Ok(())
-    }
-}
-
+/// The writer thread: writes each block as it comes, so that what the caller handed
+/// off is in the file (the page cache) at once.
 fn write_loop(
-    rx: Receiver<RecordItem>,
-    mut out: FrameWriter,
+    rx: Receiver<Block>,
+    spare: Sender<Vec<u8>>,
+    mut file: File,
+    mut bytes: u64,
     path: PathBuf,
 ) -> Result<RecordingStats, RecordingError> {
     let mut stats = RecordingStats::default();
-    let mut last_flush = Instant::now();
-    loop {
-        let item = match rx.recv_timeout(FLUSH_INTERVAL) {
-            Ok(item) => item,
-            Err(RecvTimeoutError::Timeout) => {
-                flush(&mut out, &path)?;
-                last_flush = Instant::now();
-                continue;
-            }
-            Err(RecvTimeoutError::Disconnected) => break,
-        };
-        out.frame(&item, &path)?;
-        match item {
-            RecordItem::Cycle(_) => stats.cycles += 1,
-            RecordItem::Event(_) => stats.events += 1,
-            RecordItem::End(_) => {}
-        }
-        // Under steady load the BufWriter flushes itself when full; this bounds what a
-        // kill can lose when the load is light.
-        if last_flush.elapsed() >= FLUSH_INTERVAL {
-            flush(&mut out, &path)?;
-            last_flush = Instant::now();
-        }
+    for block in rx {
+        file.write_all(&block.bytes)
+            .map_err(|source| RecordingError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        bytes += block.bytes.len() as u64;
+        stats.cycles += block.cycles;
+        stats.events += block.events;
+        let mut buffer = block.bytes;
+        buffer.clear();
+        let _ = spare.try_send(buffer);
     }
-    flush(&mut out, &path)?;
-    stats.bytes = out.bytes;
+    stats.bytes = bytes;
     Ok(stats)
-}
-
-fn flush(out: &mut FrameWriter, path: &Path) -> Result<(), RecordingError> {
-    out.w.flush().map_err(|source| RecordingError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
 }

@@ -65,7 +65,7 @@ fn items(n: u64) -> Vec<RecordItem> {
 }
 
 fn write(path: &Path, items: &[RecordItem]) -> RecordingStats {
-    let w = RecordingWriter::spawn(path.to_path_buf(), header(), items.len() + 1).unwrap();
+    let mut w = RecordingWriter::spawn(path.to_path_buf(), header(), items.len() + 1).unwrap();
     for i in items {
         w.send(i.clone()).unwrap();
     }
@@ -100,7 +100,7 @@ fn recording_round_trips_every_item() {
 fn a_finished_segment_ends_with_its_counters() {
     let dir = TempDir::new("end");
     let path = dir.0.join("rec.bin");
-    let w = RecordingWriter::spawn(path.clone(), header(), 8).unwrap();
+    let mut w = RecordingWriter::spawn(path.clone(), header(), 8).unwrap();
     w.send(items(1).remove(0)).unwrap();
     let end = SegmentEnd {
         lost: 3,
@@ -219,7 +219,7 @@ fn corrupted_bytes_in_the_middle_lose_only_the_frames_they_hit() {
 fn full_channel_is_counted_and_does_not_block() {
     let dir = TempDir::new("full");
     let path = dir.0.join("rec.bin");
-    let w = RecordingWriter::spawn(path.clone(), header(), 4).unwrap();
+    let mut w = RecordingWriter::spawn(path.clone(), header(), 4).unwrap();
     let burst = items(20_000);
     let start = Instant::now();
     let mut refused = 0u64;
@@ -292,7 +292,7 @@ fn dropped_writer_still_flushes() {
     let path = dir.0.join("rec.bin");
     let sent = items(30);
     {
-        let w = RecordingWriter::spawn(path.clone(), header(), 64).unwrap();
+        let mut w = RecordingWriter::spawn(path.clone(), header(), 64).unwrap();
         for i in &sent {
             w.send(i.clone()).unwrap();
         }
@@ -312,4 +312,51 @@ fn segments_are_read_in_order_up_to_the_first_gap() {
         segs.iter().map(|(_, r)| r.items.len()).collect::<Vec<_>>(),
         [3, 5]
     );
+}
+
+/// What a live writer has handed off is in the file, before any finish: a monitor
+/// killed at that point loses only what waited less than the flush interval.
+#[test]
+fn a_block_older_than_the_flush_interval_reaches_the_file_without_a_finish() {
+    let dir = TempDir::new("handoff");
+    let path = dir.0.join("rec.bin");
+    let sent = items(10);
+    let mut w = RecordingWriter::spawn(path.clone(), header(), 1 << 16).unwrap();
+    for i in &sent {
+        w.send(i.clone()).unwrap();
+    }
+    // Ten items are far from a full block: nothing is handed off before it is due.
+    w.hand_off_if_due();
+    std::thread::sleep(FLUSH_INTERVAL + Duration::from_millis(5));
+    w.hand_off_if_due();
+    let give_up = Instant::now() + Duration::from_secs(10);
+    let back = loop {
+        let rec = read_recording_status(&path).unwrap();
+        if rec.items.len() == sent.len() || Instant::now() > give_up {
+            break rec.items;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!(back, sent, "the handed-off block is not in the file");
+    let stats = w.finish().unwrap();
+    assert_eq!((stats.cycles, stats.events, stats.dropped), (9, 1, 0));
+}
+
+/// A full block goes to the writer at once, whatever the time.
+#[test]
+fn a_full_block_is_handed_off_as_it_fills() {
+    let dir = TempDir::new("fullblock");
+    let path = dir.0.join("rec.bin");
+    let sent = items(BLOCK_ITEMS);
+    let mut w = RecordingWriter::spawn(path.clone(), header(), 1 << 16).unwrap();
+    for i in &sent {
+        w.send(i.clone()).unwrap();
+    }
+    let give_up = Instant::now() + Duration::from_secs(10);
+    while read_recording_status(&path).unwrap().items.len() < sent.len() && Instant::now() < give_up
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(read_recording_status(&path).unwrap().items, sent);
+    w.finish().unwrap();
 }
