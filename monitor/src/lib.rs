@@ -2,7 +2,8 @@
 //! metrics ([`metrics`]), the `summary.json` contract ([`summary`]),
 //! the bincode recording written off the receive loop ([`recording`]), figures
 //! ([`figures`]), the live status line ([`live`]) and the join of the three message
-//! streams into cycle records ([`join`]).
+//! streams into cycle records ([`join`]), and when the monitor drains in real time
+//! ([`pace`]).
 //!
 //! Nothing here touches IPC: the [`Recorder`] takes the run's messages from whatever
 //! delivers them (the monitor process's subscribers, or the in-process runner).
@@ -14,6 +15,7 @@ pub mod histogram;
 pub mod join;
 pub mod live;
 pub mod metrics;
+pub mod pace;
 pub mod record;
 pub mod recorder;
 pub mod recording;

@@ -1,5 +1,6 @@
-//! `monitor`: records everything of a run without being in its loop. Every millisecond
-//! it drains its iceoryx2 subscribers into the recorder (join, metrics, recording on a
+//! `monitor`: records everything of a run without being in its loop. About every
+//! millisecond (in real time: in the loop's slack, half a period after a tick) it
+//! drains its iceoryx2 subscribers into the recorder (join, metrics, recording on a
 //! writer thread), shows progress, and watches the plant; at the end it writes
 //! `summary.json` and the figures.
 
@@ -8,6 +9,7 @@ use clap::Parser;
 use ipc_types::messages::{Announce, AnnounceKind, EventKind, Process};
 use ipc_types::services::MONITOR_BUFFER;
 use monitor::faults::Faults;
+use monitor::pace::DrainPace;
 use monitor::{Keep, Recorder, RecordingHeader, RecordingWriter, SegmentEnd, Summary};
 use runtime::cli::{Mode, MonitorArgs, run_main};
 use runtime::link::{self, Link};
@@ -70,6 +72,7 @@ fn run(args: MonitorArgs) -> Result<()> {
     let mut recorder = Recorder::new(&scenario, lag, Keep::ForFigures, Some(writer));
     let mut watch = Watch::new(&args);
     let mut live = Live::new();
+    let mut wait = Wait::new(mode, scenario.run.rate_hz);
     let plant_lost = loop {
         let drained = port.drain(&mut recorder, |a| watch.announced(a))?;
         recorder.drain();
@@ -77,7 +80,7 @@ fn run(args: MonitorArgs) -> Result<()> {
             break end;
         }
         live.show(&recorder, &scenario);
-        std::thread::sleep(Duration::from_millis(1));
+        wait.until_next_drain(drained.newest_tick_ns);
     };
     live.finish();
     recorder.flush();
@@ -95,6 +98,38 @@ fn run(args: MonitorArgs) -> Result<()> {
     write_results(&args, &scenario, recorder, watch, plant_lost, &out)?;
     let _ = port.control.say(AnnounceKind::Goodbye, 0);
     Ok(())
+}
+
+/// How the monitor waits between drains: in real time until the loop's next slack,
+/// in lockstep (which has no ticks) a millisecond.
+struct Wait {
+    pace: Option<DrainPace>,
+    tick_ns: Option<u64>,
+}
+
+impl Wait {
+    fn new(mode: Mode, rate_hz: f64) -> Wait {
+        let pace = (mode == Mode::Realtime).then(|| DrainPace::new(rate_hz));
+        if pace.is_some() {
+            // The default 50 us slack would smear a 10 kHz loop's slack away.
+            let _ = runtime::realtime::minimise_timer_slack();
+        }
+        Wait {
+            pace,
+            tick_ns: None,
+        }
+    }
+
+    fn until_next_drain(&mut self, newest_tick_ns: Option<u64>) {
+        self.tick_ns = newest_tick_ns.or(self.tick_ns);
+        let now = runtime::clock::now_ns();
+        let slack =
+            (self.pace.zip(self.tick_ns)).and_then(|(pace, tick)| pace.next_after(now, tick));
+        match slack {
+            Some(at) => runtime::clock::sleep_until_ns(at),
+            None => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
 }
 
 /// What the monitor knows of the run's processes: who said hello, whether the plant

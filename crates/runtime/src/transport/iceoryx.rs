@@ -468,6 +468,8 @@ pub struct IoxTapPort<S: Service = link::Ipc> {
 pub struct Drained {
     /// Truths arrived: the plant is alive and running.
     pub plant_data: bool,
+    /// The latest tick among them (`CLOCK_MONOTONIC` ns): the loop's phase.
+    pub newest_tick_ns: Option<u64>,
 }
 
 impl<S: Service> IoxTapPort<S> {
@@ -492,7 +494,9 @@ impl<S: Service> IoxTapPort<S> {
         mut announced: impl FnMut(&Announce),
     ) -> Result<Drained> {
         // By reference: the tap copies what it keeps, once.
+        let mut newest_tick_ns = None;
         let truths = self.truths.drain(|t| {
+            newest_tick_ns = newest_tick_ns.max(Some(t.stamps.tick_ns));
             tap.state(&t.state);
             tap.truth(t)
         })?;
@@ -503,6 +507,7 @@ impl<S: Service> IoxTapPort<S> {
         }
         Ok(Drained {
             plant_data: truths > 0,
+            newest_tick_ns,
         })
     }
 }
