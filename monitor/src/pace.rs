@@ -7,8 +7,12 @@
 //! 1 kHz, a 20 us drain every 1.05 ms overlaps the loop's active window in about one
 //! cycle in 40, which is the loop's p99. Waking at `tick + period / 2` keeps it out.
 
-/// Drains at least this often (in ns): the live view and the plant's watch need no more.
+/// Drains at most this often (in ns): the live view and the plant's watch need no more.
 const MIN_INTERVAL_NS: u64 = 1_000_000;
+/// Loops slower than this are not paced: half their period would keep the monitor's
+/// watch of the plant (its 50 ms silence) and a stop request waiting, and their slack
+/// is wide enough that a 1 ms clock seldom meets their active microseconds.
+const MAX_PERIOD_NS: u64 = 10_000_000;
 
 /// The monitor's drain schedule for a loop of period `period_ns`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -19,12 +23,13 @@ pub struct DrainPace {
 }
 
 impl DrainPace {
-    pub fn new(rate_hz: f64) -> DrainPace {
+    /// The pace for a loop of `rate_hz`; `None` for a loop slower than 100 Hz.
+    pub fn new(rate_hz: f64) -> Option<DrainPace> {
         let period_ns = ((1e9 / rate_hz).round() as u64).max(1);
-        DrainPace {
+        (period_ns <= MAX_PERIOD_NS).then(|| DrainPace {
             period_ns,
             every: MIN_INTERVAL_NS.div_ceil(period_ns).max(1),
-        }
+        })
     }
 
     /// The drain interval in ns.
@@ -56,7 +61,7 @@ mod tests {
 
     #[test]
     fn drains_half_a_period_after_a_tick_at_least_every_millisecond() {
-        let p = DrainPace::new(1000.0);
+        let p = DrainPace::new(1000.0).unwrap();
         assert_eq!(p.interval_ns(), 1_000_000);
         // Tick at 10 ms, now 10.2 ms: the drain is at 10.5 ms.
         assert_eq!(p.next_after(10_200_000, 10_000_000), Some(10_500_000));
@@ -68,7 +73,7 @@ mod tests {
 
     #[test]
     fn fast_loops_drain_every_few_periods_in_the_same_phase() {
-        let p = DrainPace::new(10_000.0);
+        let p = DrainPace::new(10_000.0).unwrap();
         assert_eq!(p.interval_ns(), 1_000_000);
         let next = p.next_after(5_123_456, 5_000_000).unwrap();
         assert!(next > 5_123_456 && next <= 5_123_456 + 1_000_000);
@@ -78,13 +83,13 @@ mod tests {
             "half a period after a tick"
         );
         // A period that does not divide a millisecond: whole periods, never shorter.
-        let p = DrainPace::new(3000.0);
+        let p = DrainPace::new(3000.0).unwrap();
         assert_eq!(p.interval_ns(), 4 * 333_333);
     }
 
     #[test]
     fn an_unusable_tick_falls_back_to_the_monitors_clock() {
-        let p = DrainPace::new(1000.0);
+        let p = DrainPace::new(1000.0).unwrap();
         assert_eq!(p.next_after(1_000, 2_000), None, "a tick in the future");
         assert_eq!(
             p.next_after(10_000_000_000, 1_000),
@@ -92,6 +97,13 @@ mod tests {
             "a plant long silent"
         );
         assert_eq!(p.next_after(u64::MAX - 1, u64::MAX - 10), None, "overflow");
-        assert!(DrainPace::new(f64::INFINITY).interval_ns() >= 1);
+        assert!(DrainPace::new(f64::INFINITY).unwrap().interval_ns() >= 1);
+    }
+
+    #[test]
+    fn slow_loops_are_not_paced() {
+        assert_eq!(DrainPace::new(100.0).unwrap().interval_ns(), 10_000_000);
+        assert_eq!(DrainPace::new(99.0), None);
+        assert_eq!(DrainPace::new(1.0), None);
     }
 }

@@ -101,7 +101,7 @@ fn run(args: MonitorArgs) -> Result<()> {
 }
 
 /// How the monitor waits between drains: in real time until the loop's next slack,
-/// in lockstep (which has no ticks) a millisecond.
+/// in lockstep (which has no ticks) and for loops under 100 Hz a millisecond.
 struct Wait {
     pace: Option<DrainPace>,
     tick_ns: Option<u64>,
@@ -109,7 +109,10 @@ struct Wait {
 
 impl Wait {
     fn new(mode: Mode, rate_hz: f64) -> Wait {
-        let pace = (mode == Mode::Realtime).then(|| DrainPace::new(rate_hz));
+        let pace = match mode {
+            Mode::Realtime => DrainPace::new(rate_hz),
+            Mode::Lockstep => None,
+        };
         if pace.is_some() {
             // The default 50 us slack would smear a 10 kHz loop's slack away.
             let _ = runtime::realtime::minimise_timer_slack();
