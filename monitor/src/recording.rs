@@ -246,13 +246,7 @@ impl RecordingWriter {
             self.dropped += 1;
             return Err(Full);
         }
-        if let Err(e) = encode_frame(
-            &mut self.pending.bytes,
-            &mut self.payload,
-            &item,
-            &self.path,
-        ) {
-            self.error.get_or_insert(e);
+        if !self.encode(&item) {
             self.dropped += 1;
             return Err(Full);
         }
@@ -321,15 +315,15 @@ impl RecordingWriter {
     /// the channel: the end must not be dropped). `end.dropped` is filled in here.
     pub fn finish_with(mut self, mut end: SegmentEnd) -> Result<RecordingStats, RecordingError> {
         end.dropped = self.dropped;
-        if let Err(e) = encode_frame(
-            &mut self.pending.bytes,
-            &mut self.payload,
-            &RecordItem::End(end),
-            &self.path,
-        ) {
-            self.error.get_or_insert(e);
-        }
+        self.encode(&RecordItem::End(end));
         self.join()
+    }
+
+    /// Appends `item` to the pending block; false (the error kept for `finish`) if it
+    /// cannot be encoded.
+    fn encode(&mut self, item: &RecordItem) -> bool {
+        let encoded = encode_frame(&mut self.pending.bytes, &mut self.payload, item, &self.path);
+        encoded.map_err(|e| self.error.get_or_insert(e)).is_ok()
     }
 
     fn join(&mut self) -> Result<RecordingStats, RecordingError> {
@@ -389,23 +383,25 @@ fn write_loop(
     rx: Receiver<Block>,
     spare: Sender<Vec<u8>>,
     mut file: File,
-    mut bytes: u64,
+    header_bytes: u64,
     path: PathBuf,
 ) -> Result<RecordingStats, RecordingError> {
-    let mut stats = RecordingStats::default();
+    let mut stats = RecordingStats {
+        bytes: header_bytes,
+        ..RecordingStats::default()
+    };
     for block in rx {
         file.write_all(&block.bytes)
             .map_err(|source| RecordingError::Io {
                 path: path.clone(),
                 source,
             })?;
-        bytes += block.bytes.len() as u64;
+        stats.bytes += block.bytes.len() as u64;
         stats.cycles += block.cycles;
         stats.events += block.events;
         let mut buffer = block.bytes;
         buffer.clear();
         let _ = spare.try_send(buffer);
     }
-    stats.bytes = bytes;
     Ok(stats)
 }

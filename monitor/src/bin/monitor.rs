@@ -126,8 +126,10 @@ impl Wait {
     fn until_next_drain(&mut self, newest_tick_ns: Option<u64>) {
         self.tick_ns = newest_tick_ns.or(self.tick_ns);
         let now = runtime::clock::now_ns();
-        let slack =
-            (self.pace.zip(self.tick_ns)).and_then(|(pace, tick)| pace.next_after(now, tick));
+        let slack = self
+            .pace
+            .zip(self.tick_ns)
+            .and_then(|(pace, tick)| pace.next_after(now, tick));
         match slack {
             Some(at) => runtime::clock::sleep_until_ns(at),
             None => std::thread::sleep(Duration::from_millis(1)),
