@@ -7,7 +7,10 @@
 //! - [`probe_gaps`]: a pinned SCHED_FIFO thread per core that only reads the clock. A
 //!   gap between two reads is time the thread did not run. A hypervisor preempts busy
 //!   vCPUs more than idle ones, so a spinning probe sees more stalls than a sleeping
-//!   loop suffers: an upper bound beside cyclictest, not the floor.
+//!   loop suffers: an upper bound beside cyclictest, not the floor of the misses.
+//! - The same probe gives the floor of the loop's tail ([`PauseFloor`]): a hop that
+//!   lands on a core while the host has paused it waits out the rest of the pause, and
+//!   no loop that spins through its hops can do better than that.
 //!
 //! The bench installs nothing: without `cyclictest` on `PATH` its rows say how to get
 //! it and are marked not measured.
@@ -27,6 +30,16 @@ pub const CORES: [usize; 2] = [crate::PARENT_CPU, crate::PEER_CPU];
 const HISTOGRAM_US: u64 = 10_000;
 /// A clock gap this long is a stall: the threshold the loop's own processes use.
 pub const STALL_US: f64 = runtime::wait::STALL_NS as f64 / 1e3;
+/// The probe spins this long, then rests [`PROBE_REST_NS`]: a SCHED_FIFO thread that
+/// never sleeps is parked by the kernel's real-time throttling (50 ms of every second by
+/// default), a gap that a loop sleeping between its cycles never suffers.
+const PROBE_SPIN_NS: u64 = 900_000;
+const PROBE_REST_NS: u64 = 100_000;
+/// Pause lengths (us) at which the probe measures each core's [`CoreGaps::pause_share`].
+const PAUSE_GRID_US: [f64; 21] = [
+    1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0,
+    700.0, 1_000.0, 2_000.0, 5_000.0, 10_000.0,
+];
 /// How to get cyclictest, for the "not measured" rows.
 pub const INSTALL_HINT: &str =
     "cyclictest not found: install rt-tests (Debian/Ubuntu: apt-get install rt-tests)";
@@ -246,6 +259,12 @@ pub struct CoreGaps {
     pub gaps_over_deadline: u64,
     pub gaps_over_1ms: u64,
     pub longest_gap_us: f64,
+    /// Time the probe spun (its rests excluded), in seconds.
+    pub spun_s: f64,
+    /// `(x us, share)`: the share of the spinning time at which the core was paused with
+    /// more than `x` of the pause still to come, i.e. how often a message arriving at a
+    /// random instant waits more than `x` for this core.
+    pub pause_share: Vec<(f64, f64)>,
 }
 
 /// A clock-gap probe window on every core of [`CORES`].
@@ -261,8 +280,10 @@ pub struct GapProbe {
 impl GapProbe {
     /// Gaps over the deadline on all cores, scaled to a window of `window_s`.
     pub fn gaps_over_deadline_per(&self, window_s: f64) -> f64 {
-        let gaps: u64 = self.cores.iter().map(|c| c.gaps_over_deadline).sum();
-        gaps as f64 * window_s / self.duration_s.max(1e-9)
+        self.cores
+            .iter()
+            .map(|c| c.gaps_over_deadline as f64 * window_s / c.spun_s.max(1e-9))
+            .sum()
     }
 
     pub fn longest_gap_us(&self) -> f64 {
@@ -274,8 +295,11 @@ impl GapProbe {
 }
 
 /// Spins a pinned SCHED_FIFO thread on each core of [`CORES`] for `duration_s`, reading
-/// the clock, and counts the gaps between reads.
+/// the clock, and counts the gaps between reads. It holds `/dev/cpu_dma_latency` at 0,
+/// as the loop's processes do, so its cores idle as theirs do.
 pub fn probe_gaps(duration_s: f64, deadline_us: u64, priority: i32) -> Result<GapProbe> {
+    // Refused without root: the probe then measures the host as an unprivileged loop sees it.
+    let _ = runtime::realtime::hold_cpu_dma_latency(0);
     let deadline_ns = deadline_us * 1_000;
     let length_ns = (duration_s * 1e9) as u64;
     let threads: Vec<_> = CORES
@@ -310,18 +334,24 @@ fn spin_and_count(cpu: usize, priority: i32, length_ns: u64, deadline_ns: u64) -
     ]
     .map(|r| r.unwrap_or_else(|e| format!("refused: {e}")))
     .join(", ");
-    count_gaps(now_ns, length_ns, deadline_ns, cpu, granted)
+    let rest = || std::thread::sleep(Duration::from_nanos(PROBE_REST_NS));
+    count_gaps(now_ns, rest, length_ns, deadline_ns, cpu, granted)
 }
 
-/// Reads `clock` for `length_ns` of its own time and counts the gaps between reads.
+/// Reads `clock` for `length_ns` of its own time, resting after every
+/// [`PROBE_SPIN_NS`] of spinning, and counts the gaps between reads (a rest is not a gap).
 fn count_gaps(
     mut clock: impl FnMut() -> u64,
+    mut rest: impl FnMut(),
     length_ns: u64,
     deadline_ns: u64,
     cpu: usize,
     granted: String,
 ) -> CoreGaps {
     let stall_ns = runtime::wait::STALL_NS;
+    let grid_ns = PAUSE_GRID_US.map(|x| (x * 1e3) as u64);
+    // Per grid point: the pause time beyond it, summed over the gaps.
+    let mut beyond_ns = [0u64; PAUSE_GRID_US.len()];
     let mut gaps = CoreGaps {
         cpu,
         granted,
@@ -330,23 +360,93 @@ fn count_gaps(
         gaps_over_deadline: 0,
         gaps_over_1ms: 0,
         longest_gap_us: 0.0,
+        spun_s: 0.0,
+        pause_share: Vec::new(),
     };
-    let start = clock();
-    let (mut last, mut longest) = (start, 0);
-    while last - start < length_ns {
-        let now = clock();
-        let gap = now - last;
-        if gap > stall_ns {
-            gaps.gaps_over_stall += 1;
-            gaps.gaps_over_deadline += u64::from(gap > deadline_ns);
-            gaps.gaps_over_1ms += u64::from(gap > 1_000_000);
-            longest = longest.max(gap);
+    let (start, mut longest, mut spun_ns) = (clock(), 0, 0);
+    let mut now = start;
+    while now - start < length_ns {
+        let window_start = now;
+        let mut last = now;
+        while last - window_start < PROBE_SPIN_NS {
+            now = clock();
+            let gap = now - last;
+            if gap > grid_ns[0] {
+                for (beyond, x) in beyond_ns.iter_mut().zip(grid_ns) {
+                    *beyond += gap.saturating_sub(x);
+                }
+            }
+            if gap > stall_ns {
+                gaps.gaps_over_stall += 1;
+                gaps.gaps_over_deadline += u64::from(gap > deadline_ns);
+                gaps.gaps_over_1ms += u64::from(gap > 1_000_000);
+                longest = longest.max(gap);
+            }
+            gaps.reads += 1;
+            last = now;
         }
-        gaps.reads += 1;
-        last = now;
+        spun_ns += last - window_start;
+        rest();
+        now = clock();
     }
     gaps.longest_gap_us = longest as f64 / 1e3;
+    gaps.spun_s = spun_ns as f64 / 1e9;
+    gaps.pause_share = PAUSE_GRID_US
+        .iter()
+        .zip(beyond_ns)
+        .map(|(&x, beyond)| (x, beyond as f64 / spun_ns.max(1) as f64))
+        .collect();
     gaps
+}
+
+/// The latency the host's pauses alone add to a round trip of two hops, one landing on
+/// each core at a random instant, at p99 and p99.9 (us). Each is a range: `together`
+/// if the host pauses both cores at once (one pause delays the round trip once),
+/// `independent` if it pauses each on its own (either hop may wait).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PauseFloor {
+    pub p99_together_us: f64,
+    pub p99_independent_us: f64,
+    pub p999_together_us: f64,
+    pub p999_independent_us: f64,
+}
+
+impl PauseFloor {
+    /// From each core's pause share (the same grid on every core).
+    pub fn from_shares(cores: &[Vec<(f64, f64)>]) -> Option<PauseFloor> {
+        let first = cores.first()?;
+        let combined = |combine: fn(f64, f64) -> f64| -> Vec<(f64, f64)> {
+            first
+                .iter()
+                .enumerate()
+                .map(|(i, &(x, _))| {
+                    let share = cores.iter().map(|c| c.get(i).map_or(0.0, |p| p.1));
+                    (x, share.fold(0.0, combine).min(1.0))
+                })
+                .collect()
+        };
+        let (together, independent) = (combined(f64::max), combined(|a, b| a + b));
+        Some(PauseFloor {
+            p99_together_us: exceeded_by(&together, 0.01),
+            p99_independent_us: exceeded_by(&independent, 0.01),
+            p999_together_us: exceeded_by(&together, 0.001),
+            p999_independent_us: exceeded_by(&independent, 0.001),
+        })
+    }
+}
+
+/// The smallest pause `x` (us) that only a `tail` share of instants wait longer than, by
+/// linear interpolation on `share` (non-increasing in `x`); 0 if even the first point is
+/// within the tail, the last point if none is.
+fn exceeded_by(share: &[(f64, f64)], tail: f64) -> f64 {
+    let Some(i) = share.iter().position(|&(_, s)| s <= tail) else {
+        return share.last().map_or(0.0, |p| p.0);
+    };
+    if i == 0 {
+        return 0.0;
+    }
+    let ((x0, s0), (x1, s1)) = (share[i - 1], share[i]);
+    x0 + (s0 - tail) / (s0 - s1) * (x1 - x0)
 }
 
 /// The floor around one real-time run: cyclictest and the probe, before and after.
@@ -373,10 +473,54 @@ impl HostWindow {
         Some(0.5 * (pick(self.cyclictest_before.get()?) + pick(self.cyclictest_after.get()?)))
     }
 
+    /// The floor of the loop's tail from both probes (equal windows: their shares averaged).
+    pub fn pause_floor(&self) -> Option<PauseFloor> {
+        let cores: Vec<Vec<(f64, f64)>> = self
+            .probe_before
+            .cores
+            .iter()
+            .zip(&self.probe_after.cores)
+            .map(|(b, a)| {
+                b.pause_share
+                    .iter()
+                    .zip(&a.pause_share)
+                    .map(|(&(x, sb), &(_, sa))| (x, 0.5 * (sb + sa)))
+                    .collect()
+            })
+            .collect();
+        PauseFloor::from_shares(&cores)
+    }
+
     /// The probe's gaps over the deadline on both cores, scaled to `window_s`.
     pub fn probe_gaps_expected(&self, window_s: f64) -> f64 {
         0.5 * (self.probe_before.gaps_over_deadline_per(window_s)
             + self.probe_after.gaps_over_deadline_per(window_s))
+    }
+}
+
+/// What the host's floor around a run expects of it: a real-time row's `host_*` fields.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Expected {
+    /// cyclictest's wake-ups later than the deadline beside the run, both threads summed
+    /// over a window equal to the run's (`None`: not measured, or lockstep).
+    #[serde(rename = "host_misses_expected")]
+    pub misses: Option<u64>,
+    /// The clock-gap probe's gaps over the deadline, both cores, scaled to the run's
+    /// window: an upper bound (a spinning thread is preempted more than a sleeping one).
+    #[serde(rename = "host_probe_gaps")]
+    pub probe_gaps: Option<f64>,
+    /// What the host's pauses alone add to the round trip's p99 and p99.9.
+    #[serde(rename = "host_pause_floor_us")]
+    pub pause_floor: Option<PauseFloor>,
+}
+
+impl Expected {
+    pub fn beside(window: &HostWindow, run_s: f64) -> Expected {
+        Expected {
+            misses: window.misses_expected(),
+            probe_gaps: Some(window.probe_gaps_expected(run_s)),
+            pause_floor: window.pause_floor(),
+        }
     }
 }
 
@@ -445,6 +589,7 @@ impl FloorPlan {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cell::Cell;
 
     /// (cycles, max us, histogram bins as (us, count)) of one cyclictest thread.
     type Thread<'a> = (u64, u64, &'a [(u64, u64)]);
@@ -525,21 +670,60 @@ mod tests {
 
     #[test]
     fn the_probe_counts_gaps_by_threshold() {
-        // A clock read every 20 ns for 10 ms, with a 60 us, a 150 us and a 3 ms jump.
+        // A clock read every 20 ns for 10 ms, with a 60 us, a 150 us and a 3 ms jump, and
+        // a rest of 2 ms after every spin window (not a gap).
         let jumps = [(1_000, 60_000), (2_000, 150_000), (3_000, 3_000_000)];
-        let (mut t, mut i) = (0u64, 0u64);
+        let (t, mut i) = (Cell::new(0u64), 0u64);
         let clock = || {
             i += 1;
-            t += jumps.iter().find(|j| j.0 == i).map_or(20, |j| j.1);
-            t
+            t.set(t.get() + jumps.iter().find(|j| j.0 == i).map_or(20, |j| j.1));
+            t.get()
         };
-        let g = count_gaps(clock, 10_000_000, 100_000, 0, String::new());
+        let rest = || t.set(t.get() + 2_000_000);
+        let g = count_gaps(clock, rest, 10_000_000, 100_000, 0, String::new());
         assert_eq!(
             (g.gaps_over_stall, g.gaps_over_deadline, g.gaps_over_1ms),
             (3, 2, 1)
         );
         assert_eq!(g.longest_gap_us, 3_000.0);
-        assert!(g.reads > 300_000);
+        assert!(g.reads > 50_000);
+        // Spin windows of 0.9 ms (one of them 3 ms longer) and rests of 2 ms in 10 ms.
+        assert!(g.spun_s > 0.0035 && g.spun_s < 0.006, "{}", g.spun_s);
+    }
+
+    #[test]
+    fn the_pause_share_is_the_pause_left_at_a_random_instant() {
+        // One 100 us pause among 20 ns reads.
+        let (t, mut i) = (Cell::new(0u64), 0u64);
+        let clock = || {
+            i += 1;
+            t.set(t.get() + if i == 5_000 { 100_000 } else { 20 });
+            t.get()
+        };
+        let g = count_gaps(clock, || {}, 5_000_000, 1_000_000, 0, String::new());
+        let spun_ns = g.spun_s * 1e9;
+        let share = |x: f64| g.pause_share.iter().find(|p| p.0 == x).unwrap().1;
+        assert!((share(1.0) - 99_000.0 / spun_ns).abs() < 1e-12);
+        assert!((share(50.0) - 50_000.0 / spun_ns).abs() < 1e-12);
+        assert_eq!(share(100.0), 0.0);
+        assert_eq!(share(10_000.0), 0.0);
+    }
+
+    #[test]
+    fn the_pause_floor_is_where_the_tail_share_is_left() {
+        let core = vec![(10.0, 0.02), (20.0, 0.01), (30.0, 0.0)];
+        let floor = PauseFloor::from_shares(&[core.clone(), core]).unwrap();
+        // Together, the pauses are one core's; independent, either hop waits (twice the share).
+        assert_eq!(floor.p99_together_us, 20.0);
+        assert_eq!(floor.p99_independent_us, 25.0);
+        assert!((floor.p999_together_us - 29.0).abs() < 1e-9);
+        assert!((floor.p999_independent_us - 29.5).abs() < 1e-9);
+        // A host that never pauses puts no floor; one always paused beyond the grid, its end.
+        let calm = PauseFloor::from_shares(&[vec![(1.0, 0.0), (2.0, 0.0)]]).unwrap();
+        assert_eq!(calm.p99_independent_us, 0.0);
+        let stuck = PauseFloor::from_shares(&[vec![(1.0, 0.5), (2.0, 0.5)]]).unwrap();
+        assert_eq!(stuck.p999_together_us, 2.0);
+        assert_eq!(PauseFloor::from_shares(&[]), None);
     }
 
     #[test]

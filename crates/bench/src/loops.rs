@@ -10,7 +10,7 @@
 //! No monitor streams are carried (the socket cannot, and the thread variant leaves them
 //! out to match), so compare these rows with `hil run --no-monitor`.
 
-use crate::host::HostWindow;
+use crate::host::{Expected, HostWindow};
 use crate::peer::{PeerRole, SocketController};
 use crate::uds::{SocketDir, accept_peer};
 use crate::{Conditions, LatencyResult, Peer, peer_setup, signal_ready, wait_for_parent_to_finish};
@@ -68,18 +68,15 @@ pub struct LoopResult {
     /// State sent -> matching torque received, per on-time cycle.
     pub latency: LatencyResult,
     pub misses_by_cause: MissCauses,
-    /// cyclictest's wake-ups later than the deadline beside the run (real time only;
-    /// `None` if not measured).
-    pub host_misses_expected: Option<u64>,
-    /// The clock-gap probe's gaps over the deadline, scaled to the run's window.
-    pub host_probe_gaps: Option<f64>,
+    /// The host's floor beside the run (real time only).
+    #[serde(flatten)]
+    pub host: Expected,
 }
 
 impl LoopResult {
     /// Sets the host's floor measured around this run.
     pub fn beside(mut self, host: &HostWindow) -> LoopResult {
-        self.host_misses_expected = host.misses_expected();
-        self.host_probe_gaps = Some(host.probe_gaps_expected(self.wall_s));
+        self.host = Expected::beside(host, self.wall_s);
         self
     }
 }
@@ -175,8 +172,7 @@ impl<'a> Setup<'a> {
                 notes,
             ),
             misses_by_cause: counters.misses_by_cause,
-            host_misses_expected: None,
-            host_probe_gaps: None,
+            host: Expected::default(),
         }
     }
 }

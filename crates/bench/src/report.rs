@@ -2,7 +2,7 @@
 //! and the targets' verdicts) and `latency.png` (the latency curves).
 
 use crate::LatencyResult;
-use crate::host::HostWindow;
+use crate::host::{Expected, HostWindow};
 use crate::loops::LoopResult;
 use crate::suite::BenchOptions;
 use anyhow::{Context, Result};
@@ -73,12 +73,9 @@ pub struct ProcessRun {
     pub realtime: RealtimeReport,
     pub latency_curve_us: Vec<(f64, f64)>,
     pub misses_by_cause: MissCauses,
-    /// cyclictest's wake-ups later than the deadline beside the run, both threads
-    /// summed over a window equal to the run's (`None`: not measured, or lockstep).
-    pub host_misses_expected: Option<u64>,
-    /// The clock-gap probe's gaps over the deadline, both cores, scaled to the run's
-    /// window: an upper bound (a spinning thread is preempted more than a sleeping one).
-    pub host_probe_gaps: Option<f64>,
+    /// The host's floor beside the run.
+    #[serde(flatten)]
+    pub host: Expected,
     /// Cycles the monitor recorded (every cycle, when it ran and lost none).
     pub recorded: u64,
 }
@@ -86,8 +83,7 @@ pub struct ProcessRun {
 impl ProcessRun {
     /// Sets the host's floor measured around this run.
     pub fn beside(mut self, host: &HostWindow) -> ProcessRun {
-        self.host_misses_expected = host.misses_expected();
-        self.host_probe_gaps = Some(host.probe_gaps_expected(self.wall_s));
+        self.host = Expected::beside(host, self.wall_s);
         self
     }
 
@@ -123,8 +119,7 @@ impl ProcessRun {
             realtime: plant.realtime.clone(),
             latency_curve_us: plant.round_trip_curve_us.clone(),
             misses_by_cause: plant.counters.misses_by_cause,
-            host_misses_expected: None,
-            host_probe_gaps: None,
+            host: Expected::default(),
             recorded,
         }
     }
@@ -296,14 +291,14 @@ impl BenchReport {
         let d = self.duration_s;
         let raw = &self.iceoryx2_raw;
         if let Some(r) = self.at_rate(1000) {
-            match r.host_misses_expected {
+            match r.host.misses {
                 Some(expected) => target(
                     format!("1 kHz misses over {d} s with the monitor within the host's expected"),
                     Some(r.misses <= expected),
                     format!(
                         "{} misses vs {expected} cyclictest wake-ups later than 1 ms beside it (probe: {:.0} gaps)",
                         r.misses,
-                        r.host_probe_gaps.unwrap_or(0.0)
+                        r.host.probe_gaps.unwrap_or(0.0)
                     ),
                 ),
                 None => target(
@@ -343,6 +338,17 @@ impl BenchReport {
                     None => target(name.into(), None, not_measured()),
                 }
             }
+            if let Some(floor) = r.host.pause_floor {
+                let allowed = r.p50_us + floor.p99_independent_us;
+                target(
+                    "1 kHz p99 within p50 + what the host's pauses alone impose at p99".into(),
+                    Some(r.p99_us <= allowed),
+                    format!(
+                        "{:.2} us vs {:.2} + {:.2}-{:.2} us (the probe's pause floor beside it)",
+                        r.p99_us, r.p50_us, floor.p99_together_us, floor.p99_independent_us
+                    ),
+                );
+            }
             target(
                 "1 kHz p50 within 2x of raw iceoryx2 busy-poll".into(),
                 Some(r.p50_us <= 2.0 * raw.p50_us),
@@ -374,7 +380,7 @@ impl BenchReport {
                 r.cpu_plant * 100.0,
                 r.cpu_controller * 100.0
             );
-            match r.host_misses_expected {
+            match r.host.misses {
                 Some(expected) => target(
                     format!("10 kHz misses over {d} s within 1.5x the host's expected"),
                     Some(r.misses as f64 <= 1.5 * expected as f64),
@@ -401,7 +407,7 @@ impl BenchReport {
                 continue;
             };
             let cpu = |r: &ProcessRun| r.cpu_plant + r.cpu_controller;
-            let slack = adaptive.host_misses_expected.unwrap_or(0);
+            let slack = adaptive.host.misses.unwrap_or(0);
             target(
                 format!(
                     "{}: adaptive margins cost less CPU than fixed, with no more misses than fixed + the host's expected",
@@ -618,8 +624,7 @@ impl BenchReport {
             latency: [r.p50_us, r.p99_us, r.p999_us, r.max_us],
             misses: r.misses,
             causes: &r.misses_by_cause,
-            expected: r.host_misses_expected,
-            probe: r.host_probe_gaps,
+            host: r.host,
         });
         let loops = self.transports.iter().map(|t| Row {
             name: format!("{} loop, no monitor", t.transport),
@@ -632,8 +637,7 @@ impl BenchReport {
             ],
             misses: t.misses,
             causes: &t.misses_by_cause,
-            expected: t.host_misses_expected,
-            probe: t.host_probe_gaps,
+            host: t.host,
         });
         runs.chain(loops).collect()
     }
@@ -643,12 +647,15 @@ impl BenchReport {
         let mut md = format!(
             "\n## Real time against the host's floor\n\ncyclictest ({}) on the same cores at the \
              loop's period, half the run's length right before it and half right after; the \
-             clock-gap probe (pinned SCHED_FIFO spin) beside it, scaled to the run's length. \
+             clock-gap probe (pinned SCHED_FIFO spin, resting a tenth of the time) beside it, scaled to the run's length. \
              Latencies in us; the loop's are state sent -> torque seen (two hops), \
              cyclictest's one timer wake-up.\n\n\
+             The pause floor is what the host's pauses alone add to a round trip at p99, \
+             from the probe: the range runs from pauses of both cores at once to \
+             independent ones.\n\n\
              | run | loop p50 | p99 | p99.9 | max | misses | host expected | probe gaps | \
-             cyclictest p50 | p99 | p99.9 | max |\n\
-             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+             pause floor p99 | cyclictest p50 | p99 | p99.9 | max |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
             self.host.cyclictest
         );
         let or_dash = |x: Option<String>| x.unwrap_or_else(|| "-".into());
@@ -659,11 +666,16 @@ impl BenchReport {
             };
             let [p50, p99, p999, max] = row.latency.map(f);
             md += &format!(
-                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 row.name,
                 row.misses,
-                or_dash(row.expected.map(|e| e.to_string())),
-                or_dash(row.probe.map(|p| format!("{p:.0}"))),
+                or_dash(row.host.misses.map(|e| e.to_string())),
+                or_dash(row.host.probe_gaps.map(|p| format!("{p:.0}"))),
+                or_dash(row.host.pause_floor.map(|p| format!(
+                    "{}-{}",
+                    f(p.p99_together_us),
+                    f(p.p99_independent_us)
+                ))),
                 ct(|c| c.p50_us),
                 ct(|c| c.p99_us),
                 ct(|c| c.p999_us),
@@ -700,8 +712,7 @@ struct Row<'a> {
     latency: [f64; 4],
     misses: u64,
     causes: &'a MissCauses,
-    expected: Option<u64>,
-    probe: Option<f64>,
+    host: Expected,
 }
 
 fn f(x: f64) -> String {

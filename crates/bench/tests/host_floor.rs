@@ -66,6 +66,11 @@ fn the_gap_probe_reads_the_clock_on_both_cores() {
         assert!(core.reads > 10_000, "{core:?}");
         assert!(core.gaps_over_deadline <= core.gaps_over_stall, "{core:?}");
         assert!(core.longest_gap_us >= 0.0);
+        // It rests a tenth of the time (no real-time throttling), and the rests are not gaps.
+        assert!(core.spun_s > 0.1 && core.spun_s <= 0.3, "{core:?}");
+        let shares: Vec<f64> = core.pause_share.iter().map(|p| p.1).collect();
+        assert!(!shares.is_empty() && shares.iter().all(|s| (0.0..=1.0).contains(s)));
+        assert!(shares.windows(2).all(|w| w[0] >= w[1]), "{shares:?}");
     }
     assert!(probe.longest_gap_us() >= probe.cores[0].longest_gap_us);
 }
