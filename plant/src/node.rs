@@ -170,6 +170,11 @@ impl<P: FaultPolicy> PlantNode<P> {
         }
     }
 
+    /// The safety events raised so far (at most [`PlantTiming::MAX_EVENTS`]).
+    pub fn events(&self) -> &[EventRecord] {
+        &self.log
+    }
+
     /// Why the plant stopped the run, if it did (its state diverged).
     pub fn stopped(&self) -> Option<&'static str> {
         self.stopped

@@ -48,6 +48,33 @@ fn quick_bench_writes_well_formed_results() {
         );
         assert_eq!(r["wait"], "hybrid");
         assert!(r["misses"].as_u64().unwrap() <= cycles);
+        // The pause floor needs no tool: every real-time row has one, each a range
+        // from pauses of both cores at once to independent ones.
+        let floor = &r["host_pause_floor_us"];
+        let us = |k: &str| {
+            floor[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("realtime.{rate}.host_pause_floor_us.{k}: {floor}"))
+        };
+        for (together, independent) in [
+            ("p99_together_us", "p99_independent_us"),
+            ("p999_together_us", "p999_independent_us"),
+        ] {
+            assert!(
+                0.0 <= us(together) && us(together) <= us(independent),
+                "realtime.{rate}: {floor}"
+            );
+        }
+        assert!(
+            us("p99_independent_us") <= us("p999_independent_us"),
+            "{floor}"
+        );
+        // Present when the run's miss streaks keep to one phase of a period.
+        let periodic = &r["miss_streaks_periodic"];
+        assert!(
+            periodic.is_null() || periodic["in_window"].as_u64() <= periodic["stalls"].as_u64(),
+            "{periodic}"
+        );
         for cpu in ["cpu_plant", "cpu_controller"] {
             let share = r[cpu].as_f64().unwrap();
             assert!(
@@ -87,10 +114,32 @@ fn quick_bench_writes_well_formed_results() {
         assert_eq!(l[runs].as_array().unwrap().len(), 1, "{runs}: {l}");
         assert_eq!(l[runs][0], l[median], "{median}: {l}");
     }
+    for (name, window) in b["host"]["windows"].as_object().unwrap() {
+        for probe in ["probe_before", "probe_after"] {
+            let phase = &window[probe]["periodic_stalls"];
+            assert!(
+                phase.is_null() || phase["in_window"].as_u64() <= phase["stalls"].as_u64(),
+                "{name}.{probe}: {phase}"
+            );
+        }
+    }
+    let settings = b["host"]["settings"].as_array().unwrap();
+    assert!(settings.len() >= 10, "{settings:?}");
+    for s in settings {
+        for key in ["setting", "found", "wanted"] {
+            assert!(s[key].as_str().is_some_and(|t| !t.is_empty()), "{s}");
+        }
+        assert!(s["ok"].is_boolean() || s["ok"].is_null(), "{s}");
+    }
     let targets = b["targets"].as_array().unwrap();
     assert!(targets.len() >= 6 && targets.iter().all(|t| t["reached"].is_boolean()));
     let md = std::fs::read_to_string(dir.path().join("bench.md")).unwrap();
     assert!(md.contains("## Targets") && md.contains("iceoryx2 raw, busy-poll"));
+    assert!(md.contains("pause floor p99") && md.contains("what the host's pauses alone impose"));
+    assert!(
+        md.contains("### The host's real-time settings") && md.contains("| kernel preemption |")
+    );
+    assert!(md.contains("miss streaks at one phase") && md.contains("The probes' stalls kept to"));
     assert!(
         std::fs::metadata(dir.path().join("latency.png"))
             .unwrap()

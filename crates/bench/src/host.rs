@@ -16,6 +16,7 @@
 //! it and are marked not measured.
 
 use crate::check_interrupted;
+use crate::periodic::Phase;
 use anyhow::{Context, Result, bail};
 use runtime::clock::now_ns;
 use serde::{Deserialize, Serialize};
@@ -40,6 +41,8 @@ const PAUSE_GRID_US: [f64; 21] = [
     1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0,
     700.0, 1_000.0, 2_000.0, 5_000.0, 10_000.0,
 ];
+/// Stall stamps a probe keeps per core.
+const MAX_STALLS: usize = 100_000;
 /// How to get cyclictest, for the "not measured" rows.
 pub const INSTALL_HINT: &str =
     "cyclictest not found: install rt-tests (Debian/Ubuntu: apt-get install rt-tests)";
@@ -265,6 +268,10 @@ pub struct CoreGaps {
     /// more than `x` of the pause still to come, i.e. how often a message arriving at a
     /// random instant waits more than `x` for this core.
     pub pause_share: Vec<(f64, f64)>,
+    /// When each stall began (`CLOCK_MONOTONIC` ns; at most [`MAX_STALLS`]), for the
+    /// periodicity check (not written out: the check's result is).
+    #[serde(skip)]
+    pub stalls_ns: Vec<u64>,
 }
 
 /// A clock-gap probe window on every core of [`CORES`].
@@ -275,6 +282,10 @@ pub struct GapProbe {
     pub deadline_us: u64,
     pub stall_us: f64,
     pub cores: Vec<CoreGaps>,
+    /// The period and phase the stalls of both cores keep to, if they keep to one (a
+    /// host's periodic work stalls every vCPU at once). Each probe window on its own:
+    /// the phase drifts against the guest's clock between windows a minute apart.
+    pub periodic_stalls: Option<Phase>,
 }
 
 impl GapProbe {
@@ -318,11 +329,16 @@ pub fn probe_gaps(duration_s: f64, deadline_us: u64, priority: i32) -> Result<Ga
                 .map_err(|_| anyhow::anyhow!("a probe thread panicked"))
         })
         .collect::<Result<Vec<_>>>()?;
+    let stalls: Vec<u64> = cores
+        .iter()
+        .flat_map(|c| c.stalls_ns.iter().copied())
+        .collect();
     Ok(GapProbe {
         duration_s,
         priority,
         deadline_us,
         stall_us: STALL_US,
+        periodic_stalls: crate::periodic::strongest(&stalls),
         cores,
     })
 }
@@ -362,6 +378,7 @@ fn count_gaps(
         longest_gap_us: 0.0,
         spun_s: 0.0,
         pause_share: Vec::new(),
+        stalls_ns: Vec::new(),
     };
     let (start, mut longest, mut spun_ns) = (clock(), 0, 0);
     let mut now = start;
@@ -381,6 +398,9 @@ fn count_gaps(
                 gaps.gaps_over_deadline += u64::from(gap > deadline_ns);
                 gaps.gaps_over_1ms += u64::from(gap > 1_000_000);
                 longest = longest.max(gap);
+                if gaps.stalls_ns.len() < MAX_STALLS {
+                    gaps.stalls_ns.push(last);
+                }
             }
             gaps.reads += 1;
             last = now;
@@ -403,15 +423,31 @@ fn count_gaps(
 /// each core at a random instant, at p99 and p99.9 (us). Each is a range: `together`
 /// if the host pauses both cores at once (one pause delays the round trip once),
 /// `independent` if it pauses each on its own (either hop may wait).
+/// `None`: beyond the probe's longest pause length (10 ms), e.g. a stall of the whole
+/// window.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PauseFloor {
-    pub p99_together_us: f64,
-    pub p99_independent_us: f64,
-    pub p999_together_us: f64,
-    pub p999_independent_us: f64,
+    pub p99_together_us: Option<f64>,
+    pub p99_independent_us: Option<f64>,
+    pub p999_together_us: Option<f64>,
+    pub p999_independent_us: Option<f64>,
 }
 
 impl PauseFloor {
+    /// The p99 range as the tables print it (`> 10000` beyond the probe's grid).
+    pub fn p99_range(&self) -> String {
+        let us = |x: Option<f64>| match x {
+            Some(x) if x >= 100.0 => format!("{x:.0}"),
+            Some(x) => format!("{x:.2}"),
+            None => format!("> {:.0}", PAUSE_GRID_US[PAUSE_GRID_US.len() - 1]),
+        };
+        format!(
+            "{}-{}",
+            us(self.p99_together_us),
+            us(self.p99_independent_us)
+        )
+    }
+
     /// From each core's pause share (the same grid on every core).
     pub fn from_shares(cores: &[Vec<(f64, f64)>]) -> Option<PauseFloor> {
         let first = cores.first()?;
@@ -437,16 +473,14 @@ impl PauseFloor {
 
 /// The smallest pause `x` (us) that only a `tail` share of instants wait longer than, by
 /// linear interpolation on `share` (non-increasing in `x`); 0 if even the first point is
-/// within the tail, the last point if none is.
-fn exceeded_by(share: &[(f64, f64)], tail: f64) -> f64 {
-    let Some(i) = share.iter().position(|&(_, s)| s <= tail) else {
-        return share.last().map_or(0.0, |p| p.0);
-    };
+/// within the tail, `None` if no point is.
+fn exceeded_by(share: &[(f64, f64)], tail: f64) -> Option<f64> {
+    let i = share.iter().position(|&(_, s)| s <= tail)?;
     if i == 0 {
-        return 0.0;
+        return Some(0.0);
     }
     let ((x0, s0), (x1, s1)) = (share[i - 1], share[i]);
-    x0 + (s0 - tail) / (s0 - s1) * (x1 - x0)
+    Some(x0 + (s0 - tail) / (s0 - s1) * (x1 - x0))
 }
 
 /// The floor around one real-time run: cyclictest and the probe, before and after.
@@ -512,14 +546,19 @@ pub struct Expected {
     /// What the host's pauses alone add to the round trip's p99 and p99.9.
     #[serde(rename = "host_pause_floor_us")]
     pub pause_floor: Option<PauseFloor>,
+    /// The period and phase the run's own streaks of misses keep to, if any.
+    #[serde(rename = "miss_streaks_periodic")]
+    pub periodic_misses: Option<Phase>,
 }
 
 impl Expected {
-    pub fn beside(window: &HostWindow, run_s: f64) -> Expected {
+    /// `streaks_ns`: when each of the run's streaks of misses began.
+    pub fn beside(window: &HostWindow, run_s: f64, streaks_ns: &[u64]) -> Expected {
         Expected {
             misses: window.misses_expected(),
             probe_gaps: Some(window.probe_gaps_expected(run_s)),
             pause_floor: window.pause_floor(),
+            periodic_misses: crate::periodic::strongest(streaks_ns),
         }
     }
 }
@@ -654,6 +693,7 @@ mod tests {
             deadline_us: 1000,
             stall_us: STALL_US,
             cores: vec![],
+            periodic_stalls: None,
         };
         let mut w = HostWindow {
             cyclictest_before: Measured::Measured(run(2)),
@@ -714,15 +754,15 @@ mod tests {
         let core = vec![(10.0, 0.02), (20.0, 0.01), (30.0, 0.0)];
         let floor = PauseFloor::from_shares(&[core.clone(), core]).unwrap();
         // Together, the pauses are one core's; independent, either hop waits (twice the share).
-        assert_eq!(floor.p99_together_us, 20.0);
-        assert_eq!(floor.p99_independent_us, 25.0);
-        assert!((floor.p999_together_us - 29.0).abs() < 1e-9);
-        assert!((floor.p999_independent_us - 29.5).abs() < 1e-9);
-        // A host that never pauses puts no floor; one always paused beyond the grid, its end.
+        assert_eq!(floor.p99_together_us, Some(20.0));
+        assert_eq!(floor.p99_independent_us, Some(25.0));
+        assert!((floor.p999_together_us.unwrap() - 29.0).abs() < 1e-9);
+        assert!((floor.p999_independent_us.unwrap() - 29.5).abs() < 1e-9);
+        // A host that never pauses puts no floor; one paused beyond the grid, none known.
         let calm = PauseFloor::from_shares(&[vec![(1.0, 0.0), (2.0, 0.0)]]).unwrap();
-        assert_eq!(calm.p99_independent_us, 0.0);
+        assert_eq!(calm.p99_independent_us, Some(0.0));
         let stuck = PauseFloor::from_shares(&[vec![(1.0, 0.5), (2.0, 0.5)]]).unwrap();
-        assert_eq!(stuck.p999_together_us, 2.0);
+        assert_eq!(stuck.p999_together_us, None);
         assert_eq!(PauseFloor::from_shares(&[]), None);
     }
 

@@ -73,6 +73,9 @@ pub struct ProcessRun {
     pub realtime: RealtimeReport,
     pub latency_curve_us: Vec<(f64, f64)>,
     pub misses_by_cause: MissCauses,
+    /// When each streak of misses began (for the host's periodic stalls).
+    #[serde(skip)]
+    pub miss_streaks_ns: Vec<u64>,
     /// The host's floor beside the run.
     #[serde(flatten)]
     pub host: Expected,
@@ -83,7 +86,7 @@ pub struct ProcessRun {
 impl ProcessRun {
     /// Sets the host's floor measured around this run.
     pub fn beside(mut self, host: &HostWindow) -> ProcessRun {
-        self.host = Expected::beside(host, self.wall_s);
+        self.host = Expected::beside(host, self.wall_s, &self.miss_streaks_ns);
         self
     }
 
@@ -119,6 +122,7 @@ impl ProcessRun {
             realtime: plant.realtime.clone(),
             latency_curve_us: plant.round_trip_curve_us.clone(),
             misses_by_cause: plant.counters.misses_by_cause,
+            miss_streaks_ns: crate::periodic::miss_streaks_ns(&plant.events),
             host: Expected::default(),
             recorded,
         }
@@ -154,6 +158,8 @@ pub struct HostGroup {
     pub cyclictest: String,
     /// stress-ng's version, or how to install it (its variant is left out without it).
     pub stress_ng: String,
+    /// The host's real-time settings (preemption model, isolated cores, ...), read once.
+    pub settings: Vec<crate::settings::Setting>,
     pub windows: BTreeMap<String, HostWindow>,
 }
 
@@ -163,6 +169,7 @@ impl HostGroup {
         HostGroup {
             cyclictest: either(crate::host::cyclictest_version()),
             stress_ng: either(crate::hog::StressNg::version()),
+            settings: crate::settings::check(Path::new("/"), &crate::host::CORES),
             windows: BTreeMap::new(),
         }
     }
@@ -339,13 +346,18 @@ impl BenchReport {
                 }
             }
             if let Some(floor) = r.host.pause_floor {
-                let allowed = r.p50_us + floor.p99_independent_us;
+                // Beyond the probe's grid, any p99 is within what the pauses impose.
+                let allowed = floor
+                    .p99_independent_us
+                    .map_or(f64::INFINITY, |x| r.p50_us + x);
                 target(
                     "1 kHz p99 within p50 + what the host's pauses alone impose at p99".into(),
                     Some(r.p99_us <= allowed),
                     format!(
-                        "{:.2} us vs {:.2} + {:.2}-{:.2} us (the probe's pause floor beside it)",
-                        r.p99_us, r.p50_us, floor.p99_together_us, floor.p99_independent_us
+                        "{:.2} us vs {:.2} + {} us (the probe's pause floor beside it)",
+                        r.p99_us,
+                        r.p50_us,
+                        floor.p99_range()
                     ),
                 );
             }
@@ -671,24 +683,32 @@ impl BenchReport {
                 row.misses,
                 or_dash(row.host.misses.map(|e| e.to_string())),
                 or_dash(row.host.probe_gaps.map(|p| format!("{p:.0}"))),
-                or_dash(row.host.pause_floor.map(|p| format!(
-                    "{}-{}",
-                    f(p.p99_together_us),
-                    f(p.p99_independent_us)
-                ))),
+                or_dash(row.host.pause_floor.map(|p| p.p99_range())),
                 ct(|c| c.p50_us),
                 ct(|c| c.p99_us),
                 ct(|c| c.p999_us),
                 ct(|c| c.max_us),
             );
         }
-        md += "\n### Every miss by cause\n\n| run | misses | controller woke late | \
+        md += &self.periodic_markdown();
+        md += &self.settings_markdown();
+        md += "\n### Every miss by cause\n\nThe last column: how many of the run's streaks \
+               of misses began within 6 % of a period around one phase of it, for the longest \
+               period of 10 ms to 1 s they bunch at (at random about 6 % would; `-`: no period, \
+               or fewer than 20 streaks).\n\n| run | misses | controller woke late | \
                controller computed late | torque seen late | controller silent | plant late \
-               at the tick | with a host stall |\n|---|---:|---:|---:|---:|---:|---:|---:|\n";
+               at the tick | with a host stall | miss streaks at one phase |\n\
+               |---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
         for row in self.rows() {
             let c = row.causes;
+            let periodic = row.host.periodic_misses.map_or("-".into(), |p| {
+                format!(
+                    "{} of {} ({} ms period)",
+                    p.in_window, p.stalls, p.period_ms
+                )
+            });
             md += &format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {periodic} |\n",
                 row.name,
                 row.misses,
                 c.controller_woke_late,
@@ -698,6 +718,63 @@ impl BenchReport {
                 c.plant_late_at_tick,
                 c.with_host_stall
             );
+        }
+        md
+    }
+}
+
+impl BenchReport {
+    /// Whether the probes found the host's stalls bunched at one phase of a period.
+    fn periodic_markdown(&self) -> String {
+        let probes: Vec<_> = self
+            .host
+            .windows
+            .values()
+            .flat_map(|w| [&w.probe_before, &w.probe_after])
+            .collect();
+        let found: Vec<_> = probes.iter().filter_map(|p| p.periodic_stalls).collect();
+        if found.is_empty() {
+            return format!(
+                "\nThe probes' stalls kept to no period in any of their {} windows.\n",
+                probes.len()
+            );
+        }
+        let mut periods: Vec<String> = found.iter().map(|p| p.period_ms.to_string()).collect();
+        periods.sort();
+        periods.dedup();
+        let (lo, hi) = found
+            .iter()
+            .map(|p| p.share() * 100.0)
+            .fold((f64::INFINITY, 0.0f64), |(l, h), s| (l.min(s), h.max(s)));
+        format!(
+            "\nThe probes' stalls kept to one phase of a period in {} of their {} windows \
+             (period {} ms; {lo:.0}-{hi:.0} % of the stalls within 6 % of the period around \
+             one phase, where 6 % would be chance): the host stalls every vCPU at once, on \
+             its own clock.\n",
+            found.len(),
+            probes.len(),
+            periods.join(", "),
+        )
+    }
+
+    /// What this host has of a real-time host's settings.
+    fn settings_markdown(&self) -> String {
+        let settings = &self.host.settings;
+        let off = settings.iter().filter(|s| s.ok == Some(false)).count();
+        let checked = settings.iter().filter(|s| s.ok.is_some()).count();
+        let mut md = format!(
+            "\n### The host's real-time settings\n\n{off} of the {checked} checked settings \
+             are not those of a real-time host (docs/REALTIME.md, \"Making a host better\"); \
+             the rows above are judged against the floor measured beside them.\n\n\
+             | setting | this host | a real-time host | as wanted |\n|---|---|---|---|\n"
+        );
+        for s in settings {
+            let ok = match s.ok {
+                Some(true) => "yes",
+                Some(false) => "**no**",
+                None => "-",
+            };
+            md += &format!("| {} | {} | {} | {ok} |\n", s.setting, s.found, s.wanted);
         }
         md
     }
