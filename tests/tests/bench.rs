@@ -69,6 +69,16 @@ fn quick_bench_writes_well_formed_results() {
             us("p99_independent_us") <= us("p999_independent_us"),
             "{floor}"
         );
+        // A late wake-up passes at least one deadline.
+        if let (Some(late), Some(passed)) = (
+            r["host_misses_expected"].as_u64(),
+            r["host_deadlines_passed"].as_u64(),
+        ) {
+            assert!(
+                late <= passed,
+                "realtime.{rate}: {late} late, {passed} passed"
+            );
+        }
         // Present when the run's miss streaks keep to one phase of a period.
         let periodic = &r["miss_streaks_periodic"];
         assert!(

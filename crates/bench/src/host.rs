@@ -65,6 +65,12 @@ pub struct CyclictestRun {
     pub later_than_deadline: u64,
     /// The same for each thread, in core order.
     pub later_than_deadline_per_core: Vec<u64>,
+    /// The periods whose deadline those wake-ups passed, both threads summed: a wake-up
+    /// 62 ms late at 1 kHz passed 62 deadlines, which a loop that runs every period
+    /// (the plant does) misses one by one, while cyclictest skips the missed periods and
+    /// counts one late wake-up. Wake-ups beyond the histogram count as at its end (a
+    /// lower bound).
+    pub deadlines_passed: u64,
     pub command: String,
 }
 
@@ -196,7 +202,13 @@ fn summarise(
     // One histogram of both threads; overflows (past HISTOGRAM_US) at the thread's max.
     let mut bins: BTreeMap<u64, u64> = BTreeMap::new();
     let mut later_per_core = Vec::new();
+    let mut deadlines_passed = 0;
     let mut max_us = 0;
+    // Deadlines (one per period from the first) a wake-up `us` late passed.
+    let passed = |us: u64| match us.checked_sub(deadline_us) {
+        Some(beyond) => beyond.div_ceil(interval_us.max(1)).max(1),
+        None => 0,
+    };
     for thread in json.thread.values() {
         let mut counted = 0;
         let mut later = 0;
@@ -206,6 +218,7 @@ fn summarise(
             counted += n;
             if us >= deadline_us {
                 later += n;
+                deadlines_passed += n * passed(us);
             }
         }
         let overflows = thread.cycles.saturating_sub(counted);
@@ -219,6 +232,9 @@ fn summarise(
             0
         };
         later_per_core.push(later + overflows_late);
+        if overflows_late > 0 {
+            deadlines_passed += overflows_late * passed(HISTOGRAM_US.max(deadline_us));
+        }
         max_us = max_us.max(thread.max);
     }
     let wakeups: u64 = bins.values().sum();
@@ -245,6 +261,7 @@ fn summarise(
         deadline_us,
         later_than_deadline: later_per_core.iter().sum(),
         later_than_deadline_per_core: later_per_core,
+        deadlines_passed,
         command,
     }
 }
@@ -502,6 +519,15 @@ impl HostWindow {
         )
     }
 
+    /// The deadlines cyclictest's late wake-ups passed over the window, both threads
+    /// summed (see [`CyclictestRun::deadlines_passed`]); `None` if not measured.
+    pub fn deadlines_passed(&self) -> Option<u64> {
+        Some(
+            self.cyclictest_before.get()?.deadlines_passed
+                + self.cyclictest_after.get()?.deadlines_passed,
+        )
+    }
+
     /// cyclictest's percentile `pick` over the window: the mean of its two equal halves.
     pub fn cyclictest_us(&self, pick: fn(&CyclictestRun) -> f64) -> Option<f64> {
         Some(0.5 * (pick(self.cyclictest_before.get()?) + pick(self.cyclictest_after.get()?)))
@@ -539,6 +565,10 @@ pub struct Expected {
     /// over a window equal to the run's (`None`: not measured, or lockstep).
     #[serde(rename = "host_misses_expected")]
     pub misses: Option<u64>,
+    /// The deadlines those late wake-ups passed: what a loop that runs every period
+    /// misses from the same stalls (a long stall is one late wake-up, many misses).
+    #[serde(rename = "host_deadlines_passed")]
+    pub deadlines_passed: Option<u64>,
     /// The clock-gap probe's gaps over the deadline, both cores, scaled to the run's
     /// window: an upper bound (a spinning thread is preempted more than a sleeping one).
     #[serde(rename = "host_probe_gaps")]
@@ -556,6 +586,7 @@ impl Expected {
     pub fn beside(window: &HostWindow, run_s: f64, streaks_ns: &[u64]) -> Expected {
         Expected {
             misses: window.misses_expected(),
+            deadlines_passed: window.deadlines_passed(),
             probe_gaps: Some(window.probe_gaps_expected(run_s)),
             pause_floor: window.pause_floor(),
             periodic_misses: crate::periodic::strongest(streaks_ns),
@@ -664,7 +695,11 @@ mod tests {
         // overflow was no later than 12 ms, so nothing is later than 20 ms.
         let past_the_end = summarise(&j, 1000, 20_000, 10, 80, String::new());
         assert_eq!(past_the_end.later_than_deadline_per_core, vec![0, 0]);
+        assert_eq!(past_the_end.deadlines_passed, 0);
         let r = summarise(&j, 1000, 1000, 10, 80, String::new());
+        // The two at 1500 us passed one deadline each; the overflow, counted at the
+        // histogram's end (10 ms), nine.
+        assert_eq!(r.deadlines_passed, 2 + 9);
         assert_eq!(r.wakeups, 2000);
         assert_eq!(r.later_than_deadline_per_core, vec![3, 0]);
         assert_eq!(r.later_than_deadline, 3);

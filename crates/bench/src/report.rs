@@ -298,6 +298,18 @@ impl BenchReport {
         let d = self.duration_s;
         let raw = &self.iceoryx2_raw;
         if let Some(r) = self.at_rate(1000) {
+            if let Some(passed) = r.host.deadlines_passed {
+                target(
+                    format!(
+                        "1 kHz misses over {d} s within the deadlines cyclictest's late wake-ups passed"
+                    ),
+                    Some(r.misses <= passed),
+                    format!(
+                        "{} misses vs {passed} deadlines passed by cyclictest's wake-ups later than 1 ms (it skips the periods a stall covers; the loop runs each)",
+                        r.misses
+                    ),
+                );
+            }
             match r.host.misses {
                 Some(expected) => target(
                     format!("1 kHz misses over {d} s with the monitor within the host's expected"),
@@ -665,9 +677,12 @@ impl BenchReport {
              The pause floor is what the host's pauses alone add to a round trip at p99, \
              from the probe: the range runs from pauses of both cores at once to \
              independent ones.\n\n\
-             | run | loop p50 | p99 | p99.9 | max | misses | host expected | probe gaps | \
-             pause floor p99 | cyclictest p50 | p99 | p99.9 | max |\n\
-             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+             Deadlines passed: the deadlines cyclictest's late wake-ups passed (a stall \
+             of 62 periods is one late wake-up to cyclictest, which skips the periods it \
+             covered, and 62 misses to a loop that runs every period).\n\n\
+             | run | loop p50 | p99 | p99.9 | max | misses | host expected | deadlines \
+             passed | probe gaps | pause floor p99 | cyclictest p50 | p99 | p99.9 | max |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
             self.host.cyclictest
         );
         let or_dash = |x: Option<String>| x.unwrap_or_else(|| "-".into());
@@ -678,10 +693,11 @@ impl BenchReport {
             };
             let [p50, p99, p999, max] = row.latency.map(f);
             md += &format!(
-                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 row.name,
                 row.misses,
                 or_dash(row.host.misses.map(|e| e.to_string())),
+                or_dash(row.host.deadlines_passed.map(|e| e.to_string())),
                 or_dash(row.host.probe_gaps.map(|p| format!("{p:.0}"))),
                 or_dash(row.host.pause_floor.map(|p| p.p99_range())),
                 ct(|c| c.p50_us),
