@@ -8,9 +8,8 @@
 //!   gap between two reads is time the thread did not run. A hypervisor preempts busy
 //!   vCPUs more than idle ones, so a spinning probe sees more stalls than a sleeping
 //!   loop suffers: an upper bound beside cyclictest, not the floor of the misses.
-//! - The same probe gives the floor of the loop's tail ([`PauseFloor`]): a hop that
-//!   lands on a core while the host has paused it waits out the rest of the pause, and
-//!   no loop that spins through its hops can do better than that.
+//! - The same probe estimates the floor of the loop's tail ([`PauseFloor`]): a hop that
+//!   lands on a core while the host has paused it waits out the rest of the pause.
 //!
 //! The bench installs nothing: without `cyclictest` on `PATH` its rows say how to get
 //! it and are marked not measured.
@@ -513,19 +512,18 @@ impl HostWindow {
     /// cyclictest's wake-ups later than the deadline over a window equal to the run's
     /// (half before it, half after), both threads summed; `None` if not measured.
     pub fn misses_expected(&self) -> Option<u64> {
-        Some(
-            self.cyclictest_before.get()?.later_than_deadline
-                + self.cyclictest_after.get()?.later_than_deadline,
-        )
+        self.cyclictest_sum(|c| c.later_than_deadline)
     }
 
     /// The deadlines cyclictest's late wake-ups passed over the window, both threads
     /// summed (see [`CyclictestRun::deadlines_passed`]); `None` if not measured.
     pub fn deadlines_passed(&self) -> Option<u64> {
-        Some(
-            self.cyclictest_before.get()?.deadlines_passed
-                + self.cyclictest_after.get()?.deadlines_passed,
-        )
+        self.cyclictest_sum(|c| c.deadlines_passed)
+    }
+
+    /// cyclictest's count `pick` over the window: the sum of its two halves.
+    fn cyclictest_sum(&self, pick: fn(&CyclictestRun) -> u64) -> Option<u64> {
+        Some(pick(self.cyclictest_before.get()?) + pick(self.cyclictest_after.get()?))
     }
 
     /// cyclictest's percentile `pick` over the window: the mean of its two equal halves.
@@ -582,14 +580,23 @@ pub struct Expected {
 }
 
 impl Expected {
-    /// `streaks_ns`: when each of the run's streaks of misses began.
-    pub fn beside(window: &HostWindow, run_s: f64, streaks_ns: &[u64]) -> Expected {
+    /// A row's fields before the host's floor is known: the period its own miss streaks
+    /// keep to (`streaks_ns`: when each began).
+    pub fn of_streaks(streaks_ns: &[u64]) -> Expected {
+        Expected {
+            periodic_misses: crate::periodic::strongest(streaks_ns),
+            ..Expected::default()
+        }
+    }
+
+    /// The same with the host's floor measured around the run.
+    pub fn beside(self, window: &HostWindow, run_s: f64) -> Expected {
         Expected {
             misses: window.misses_expected(),
             deadlines_passed: window.deadlines_passed(),
             probe_gaps: Some(window.probe_gaps_expected(run_s)),
             pause_floor: window.pause_floor(),
-            periodic_misses: crate::periodic::strongest(streaks_ns),
+            periodic_misses: self.periodic_misses,
         }
     }
 }

@@ -68,9 +68,6 @@ pub struct LoopResult {
     /// State sent -> matching torque received, per on-time cycle.
     pub latency: LatencyResult,
     pub misses_by_cause: MissCauses,
-    /// When each streak of misses began (for the host's periodic stalls).
-    #[serde(skip)]
-    pub miss_streaks_ns: Vec<u64>,
     /// The host's floor beside the run (real time only).
     #[serde(flatten)]
     pub host: Expected,
@@ -79,7 +76,7 @@ pub struct LoopResult {
 impl LoopResult {
     /// Sets the host's floor measured around this run.
     pub fn beside(mut self, host: &HostWindow) -> LoopResult {
-        self.host = Expected::beside(host, self.wall_s, &self.miss_streaks_ns);
+        self.host = self.host.beside(host, self.wall_s);
         self
     }
 }
@@ -175,8 +172,7 @@ impl<'a> Setup<'a> {
                 notes,
             ),
             misses_by_cause: counters.misses_by_cause,
-            miss_streaks_ns: crate::periodic::miss_streaks_ns(node.events()),
-            host: Expected::default(),
+            host: Expected::of_streaks(&crate::periodic::miss_streaks_ns(node.events())),
         }
     }
 }

@@ -73,9 +73,6 @@ pub struct ProcessRun {
     pub realtime: RealtimeReport,
     pub latency_curve_us: Vec<(f64, f64)>,
     pub misses_by_cause: MissCauses,
-    /// When each streak of misses began (for the host's periodic stalls).
-    #[serde(skip)]
-    pub miss_streaks_ns: Vec<u64>,
     /// The host's floor beside the run.
     #[serde(flatten)]
     pub host: Expected,
@@ -86,7 +83,7 @@ pub struct ProcessRun {
 impl ProcessRun {
     /// Sets the host's floor measured around this run.
     pub fn beside(mut self, host: &HostWindow) -> ProcessRun {
-        self.host = Expected::beside(host, self.wall_s, &self.miss_streaks_ns);
+        self.host = self.host.beside(host, self.wall_s);
         self
     }
 
@@ -122,8 +119,7 @@ impl ProcessRun {
             realtime: plant.realtime.clone(),
             latency_curve_us: plant.round_trip_curve_us.clone(),
             misses_by_cause: plant.counters.misses_by_cause,
-            miss_streaks_ns: crate::periodic::miss_streaks_ns(&plant.events),
-            host: Expected::default(),
+            host: Expected::of_streaks(&crate::periodic::miss_streaks_ns(&plant.events)),
             recorded,
         }
     }
