@@ -79,6 +79,27 @@ fn quick_bench_writes_well_formed_results() {
                 "realtime.{rate}: {late} late, {passed} passed"
             );
         }
+        // The host's steal: never negative; scaled only from enough of it beside the run.
+        let steal = &r["host_steal_ms"];
+        let scaled = &r["host_deadlines_at_run_steal"];
+        if steal.is_null() {
+            assert!(scaled.is_null(), "realtime.{rate}: {scaled} without steal");
+        } else {
+            let (run, beside) = (
+                steal["run_ms"].as_f64().unwrap(),
+                steal["cyclictest_ms"].as_f64().unwrap(),
+            );
+            assert!(run >= 0.0 && beside >= 0.0, "realtime.{rate}: {steal}");
+            assert_eq!(
+                scaled.is_null(),
+                beside < 50.0,
+                "realtime.{rate}: {steal} {scaled}"
+            );
+            if let (Some(x), Some(passed)) = (scaled.as_f64(), r["host_deadlines_passed"].as_u64())
+            {
+                assert!((x - passed as f64 * run / beside).abs() < 1e-6, "{x}");
+            }
+        }
         // Present when the run's miss streaks keep to one phase of a period.
         let periodic = &r["miss_streaks_periodic"];
         assert!(
@@ -150,6 +171,7 @@ fn quick_bench_writes_well_formed_results() {
         md.contains("### The host's real-time settings") && md.contains("| kernel preemption |")
     );
     assert!(md.contains("miss streaks at one phase") && md.contains("The probes' stalls kept to"));
+    assert!(md.contains("steal ms beside / run") && md.contains("at the run's steal"));
     assert!(
         std::fs::metadata(dir.path().join("latency.png"))
             .unwrap()

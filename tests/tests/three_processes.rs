@@ -168,3 +168,44 @@ fn a_run_after_a_sigkilled_run_with_the_same_id_succeeds() {
     );
     assert_nothing_left(&id);
 }
+
+/// A spinning SCHED_FIFO loop is parked by the kernel's real-time throttling (50 ms of
+/// every second by default): `hil run --wait spin` says so, and only when it is on.
+#[test]
+fn spin_wait_warns_of_real_time_throttling_exactly_when_it_is_on() {
+    let _rt = realtime_lock();
+    let dir = TempDir::new("spin-warn");
+    let id = run_id("spin-warn");
+    let out = dir.path().to_string_lossy().into_owned();
+    let args = [
+        "run",
+        "--wait",
+        "spin",
+        "--duration",
+        "0.2",
+        "--out",
+        &out,
+        "--run-id",
+        &id,
+        TOLERATE_HOST_PAUSES[0],
+        TOLERATE_HOST_PAUSES[1],
+    ];
+    let output = hil(&args, LONG);
+    assert_success(&output, "hil run --wait spin");
+    let read = |name: &str| -> i64 {
+        std::fs::read_to_string(format!("/proc/sys/kernel/{name}"))
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap()
+    };
+    let (runtime, period) = (read("sched_rt_runtime_us"), read("sched_rt_period_us"));
+    let throttled = (0..period).contains(&runtime);
+    let stderr = text(&output.stderr);
+    assert_eq!(
+        stderr.contains("--wait spin: the kernel parks a real-time thread"),
+        throttled,
+        "sched_rt_runtime_us = {runtime}:\n{stderr}"
+    );
+    assert_nothing_left(&id);
+}

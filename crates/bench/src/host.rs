@@ -16,6 +16,7 @@
 
 use crate::check_interrupted;
 use crate::periodic::Phase;
+use crate::steal::{self, StealBeside};
 use anyhow::{Context, Result, bail};
 use runtime::clock::now_ns;
 use serde::{Deserialize, Serialize};
@@ -506,6 +507,9 @@ pub struct HostWindow {
     pub cyclictest_after: Measured<CyclictestRun>,
     pub probe_before: GapProbe,
     pub probe_after: GapProbe,
+    /// The host's steal time from the loop's cores during the run and during
+    /// cyclictest's windows; `None` where `/proc/stat` has none.
+    pub steal: Option<StealBeside>,
 }
 
 impl HostWindow {
@@ -577,6 +581,13 @@ pub struct Expected {
     /// The period and phase the run's own streaks of misses keep to, if any.
     #[serde(rename = "miss_streaks_periodic")]
     pub periodic_misses: Option<Phase>,
+    /// The host's steal time from the loop's cores during the run and beside it.
+    #[serde(rename = "host_steal_ms")]
+    pub steal: Option<StealBeside>,
+    /// The deadlines cyclictest's late wake-ups passed, scaled to the run's own steal:
+    /// the floor of the misses measured across the run itself, not only beside it.
+    #[serde(rename = "host_deadlines_at_run_steal")]
+    pub deadlines_at_run_steal: Option<f64>,
 }
 
 impl Expected {
@@ -597,6 +608,11 @@ impl Expected {
             probe_gaps: Some(window.probe_gaps_expected(run_s)),
             pause_floor: window.pause_floor(),
             periodic_misses: self.periodic_misses,
+            steal: window.steal,
+            deadlines_at_run_steal: window
+                .steal
+                .zip(window.deadlines_passed())
+                .and_then(|(steal, passed)| steal.scale(passed)),
         }
     }
 }
@@ -647,16 +663,23 @@ impl FloorPlan {
         let host_dir = dir.join("host");
         std::fs::create_dir_all(&host_dir)
             .with_context(|| format!("cannot create {}", host_dir.display()))?;
+        let since = steal::Since::now();
         let cyclictest_before = self.cyclictest(period_us, &host_dir, "before");
+        let steal_before = since.ms();
         let probe_before = probe_gaps(self.probe_s, period_us, self.priority)?;
+        let since = steal::Since::now();
         let result = run()?;
+        let steal_run = since.ms();
         let probe_after = probe_gaps(self.probe_s, period_us, self.priority)?;
+        let since = steal::Since::now();
         let cyclictest_after = self.cyclictest(period_us, &host_dir, "after");
+        let steal_after = since.ms();
         let window = HostWindow {
             cyclictest_before,
             cyclictest_after,
             probe_before,
             probe_after,
+            steal: StealBeside::of(steal_run, steal_before, steal_after),
         };
         runtime::reports::write_json(&host_dir.join("host.json"), &window)?;
         Ok((result, window))
@@ -742,8 +765,18 @@ mod tests {
             cyclictest_after: Measured::Measured(run(3)),
             probe_before: probe.clone(),
             probe_after: probe,
+            steal: StealBeside::of(Some(120.0), Some(40.0), Some(20.0)),
         };
         assert_eq!(w.misses_expected(), Some(5));
+        // The host took twice as much during the run as beside it: twice the deadlines.
+        let e = Expected::default().beside(&w, 10.0);
+        let passed = w.deadlines_passed().unwrap();
+        assert_eq!(e.deadlines_at_run_steal, Some(2.0 * passed as f64));
+        w.steal = None;
+        assert_eq!(
+            Expected::default().beside(&w, 10.0).deadlines_at_run_steal,
+            None
+        );
         w.cyclictest_after = Measured::NotMeasured {
             not_measured: INSTALL_HINT.into(),
         };

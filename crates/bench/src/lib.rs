@@ -34,6 +34,7 @@ pub mod peer;
 pub mod periodic;
 pub mod report;
 pub mod settings;
+pub mod steal;
 pub mod suite;
 pub mod uds;
 pub mod viewer;
@@ -226,4 +227,23 @@ pub(crate) fn unique_name(prefix: &str) -> String {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let k = COUNTER.fetch_add(1, Ordering::Relaxed);
     format!("{prefix}{}-{k}", std::process::id())
+}
+
+/// A fake filesystem root holding `files` (path under the root, text), for the tests of
+/// what the bench reads from `/proc` and `/sys`.
+#[cfg(test)]
+pub(crate) fn fake_root(files: &[(&str, &str)]) -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    let root = std::env::temp_dir().join(format!(
+        "hil-bench-root-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    for (path, text) in files {
+        let file = root.join(path);
+        std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+        std::fs::write(file, text).unwrap();
+    }
+    root
 }

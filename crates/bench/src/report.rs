@@ -306,6 +306,21 @@ impl BenchReport {
                     ),
                 );
             }
+            if let (Some(scaled), Some(steal)) = (r.host.deadlines_at_run_steal, r.host.steal) {
+                target(
+                    format!(
+                        "1 kHz misses over {d} s within cyclictest's deadlines passed, at the host's steal during the run"
+                    ),
+                    Some(r.misses as f64 <= scaled),
+                    format!(
+                        "{} misses vs {scaled:.0}: {} deadlines passed beside it while the host stole {:.0} ms of the two cores, {:.0} ms during the run",
+                        r.misses,
+                        r.host.deadlines_passed.unwrap_or(0),
+                        steal.cyclictest_ms,
+                        steal.run_ms
+                    ),
+                );
+            }
             match r.host.misses {
                 Some(expected) => target(
                     format!("1 kHz misses over {d} s with the monitor within the host's expected"),
@@ -676,9 +691,13 @@ impl BenchReport {
              Deadlines passed: the deadlines cyclictest's late wake-ups passed (a stall \
              of 62 periods is one late wake-up to cyclictest, which skips the periods it \
              covered, and 62 misses to a loop that runs every period).\n\n\
+             Steal: the time the host's own clock says it took from the two cores (the \
+             guest kernel's steal time), during cyclictest's windows and during the run; \
+             at the run's steal: the deadlines passed scaled by the two.\n\n\
              | run | loop p50 | p99 | p99.9 | max | misses | host expected | deadlines \
-             passed | probe gaps | pause floor p99 | cyclictest p50 | p99 | p99.9 | max |\n\
-             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+             passed | steal ms beside / run | at the run's steal | probe gaps | pause floor p99 \
+             | cyclictest p50 | p99 | p99.9 | max |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
             self.host.cyclictest
         );
         let or_dash = |x: Option<String>| x.unwrap_or_else(|| "-".into());
@@ -689,11 +708,17 @@ impl BenchReport {
             };
             let [p50, p99, p999, max] = row.latency.map(f);
             md += &format!(
-                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 row.name,
                 row.misses,
                 or_dash(row.host.misses.map(|e| e.to_string())),
                 or_dash(row.host.deadlines_passed.map(|e| e.to_string())),
+                or_dash(
+                    row.host
+                        .steal
+                        .map(|s| format!("{:.0} / {:.0}", s.cyclictest_ms, s.run_ms))
+                ),
+                or_dash(row.host.deadlines_at_run_steal.map(|e| format!("{e:.0}"))),
                 or_dash(row.host.probe_gaps.map(|p| format!("{p:.0}"))),
                 or_dash(row.host.pause_floor.map(|p| p.p99_range())),
                 ct(|c| c.p50_us),

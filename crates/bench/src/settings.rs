@@ -230,21 +230,7 @@ fn hex_mask(mask: &str) -> Option<u128> {
 mod tests {
     use super::*;
 
-    fn host(files: &[(&str, &str)]) -> std::path::PathBuf {
-        use std::sync::atomic::{AtomicU32, Ordering};
-        static N: AtomicU32 = AtomicU32::new(0);
-        let root = std::env::temp_dir().join(format!(
-            "hil-settings-{}-{}",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        ));
-        for (path, text) in files {
-            let file = root.join(path);
-            std::fs::create_dir_all(file.parent().unwrap()).unwrap();
-            std::fs::write(file, text).unwrap();
-        }
-        root
-    }
+    use crate::fake_root as host;
 
     fn verdicts(settings: &[Setting]) -> Vec<(&'static str, Option<bool>)> {
         settings.iter().map(|s| (s.setting, s.ok)).collect()

@@ -324,6 +324,13 @@ impl Experiment {
             (true, None) => Some(DEFAULT_FIFO_PRIORITY),
             (false, None) => None,
         };
+        if realtime
+            && fifo.is_some()
+            && k.wait == WaitStrategy::Spin
+            && let Some(note) = runtime::realtime::throttling_of_a_spinning_thread()
+        {
+            runtime::say!("hil: warning: --wait spin: {note}");
+        }
         let looping = |cpu: Option<usize>, default_cpu: usize, fifo: Option<i32>| LoopArgs {
             wait: k.wait,
             margin: k.margin,

@@ -129,9 +129,52 @@ pub fn apply(request: &RealtimeRequest, process: &str) -> RealtimeReport {
     }
 }
 
+/// What the kernel's real-time throttling does to a SCHED_FIFO thread that never sleeps
+/// (`--wait spin`), from `/proc/sys/kernel/sched_rt_{runtime,period}_us`: `None` if it
+/// is off or unreadable. A thread that sleeps between cycles, as the hybrid wait does,
+/// never reaches the limit.
+pub fn throttling_of_a_spinning_thread() -> Option<String> {
+    let read = |name: &str| std::fs::read_to_string(format!("/proc/sys/kernel/{name}")).ok();
+    throttling_note(&read("sched_rt_runtime_us")?, &read("sched_rt_period_us")?)
+}
+
+fn throttling_note(runtime_us: &str, period_us: &str) -> Option<String> {
+    let runtime: i64 = runtime_us.trim().parse().ok()?;
+    let period: i64 = period_us.trim().parse().ok()?;
+    if runtime < 0 || runtime >= period {
+        return None;
+    }
+    Some(format!(
+        "the kernel parks a real-time thread that never sleeps for {} ms of every {} ms \
+         (kernel.sched_rt_runtime_us = {runtime}): a spinning loop misses every cycle in \
+         them; `sysctl -w kernel.sched_rt_runtime_us=-1` lifts the limit (as root)",
+        (period - runtime) / 1000,
+        period / 1000
+    ))
+}
+
 /// Number of online CPUs.
 pub fn online_cpus() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn throttling_is_named_only_when_it_parks_a_spinning_thread() {
+        let note = throttling_note("950000\n", "1000000\n").unwrap();
+        assert!(note.contains("50 ms of every 1000 ms"), "{note}");
+        assert!(note.contains("sched_rt_runtime_us = 950000"), "{note}");
+        assert_eq!(throttling_note("-1\n", "1000000\n"), None, "off");
+        assert_eq!(
+            throttling_note("1000000", "1000000"),
+            None,
+            "the whole period"
+        );
+        assert_eq!(throttling_note("garbage", "1000000"), None);
+    }
 }
