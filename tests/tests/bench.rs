@@ -90,9 +90,10 @@ fn quick_bench_writes_well_formed_results() {
                 steal["cyclictest_ms"].as_f64().unwrap(),
             );
             assert!(run >= 0.0 && beside >= 0.0, "realtime.{rate}: {steal}");
+            let unscalable = beside < 50.0 || r["host_deadlines_passed"].is_null();
             assert_eq!(
                 scaled.is_null(),
-                beside < 50.0,
+                unscalable,
                 "realtime.{rate}: {steal} {scaled}"
             );
             if let (Some(x), Some(passed)) = (scaled.as_f64(), r["host_deadlines_passed"].as_u64())

@@ -11,7 +11,7 @@
 //! out to match), so compare these rows with `hil run --no-monitor`.
 
 use crate::host::{Expected, HostWindow};
-use crate::peer::{PeerRole, SocketController};
+use crate::peer::{PeerRole, SocketController, set_fifo};
 use crate::uds::{SocketDir, accept_peer};
 use crate::{Conditions, LatencyResult, Peer, peer_setup, signal_ready, wait_for_parent_to_finish};
 use anyhow::{Context, Result, anyhow, bail};
@@ -19,6 +19,7 @@ use controller::{Controller, ControllerNode};
 use ipc_types::MAX_DOF;
 use ipc_types::messages::{Process, Torque};
 use plant::PlantNode;
+use runner::experiment::DEFAULT_FIFO_PRIORITY;
 use runtime::clock::{process_cpu_ns, thread_cpu_ns};
 use runtime::link::{Link, Local};
 use runtime::realtime;
@@ -37,6 +38,9 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
+
+/// The controller's SCHED_FIFO priority in real time, one below the plant's, as in a run.
+const CONTROLLER_FIFO_PRIORITY: i32 = DEFAULT_FIFO_PRIORITY - 1;
 
 /// `Torque::answers` of the socket peer's last frame, which carries its CPU time instead.
 const END_OF_RUN: u64 = u64::MAX;
@@ -184,13 +188,17 @@ pub fn over_uds(scenario_path: &Path, controller: &str, spec: LoopSpec) -> Resul
     let (rate_hz, realtime) = (spec.rate_hz, spec.realtime);
     let dir = SocketDir::create()?;
     let listener = UnixListener::bind(dir.socket())?;
-    let conditions = Conditions::apply();
+    let mut conditions = Conditions::apply();
+    if realtime {
+        conditions.fifo(DEFAULT_FIFO_PRIORITY);
+    }
     let mut peer = Peer::spawn(&PeerRole::UdsController(SocketController {
         path: dir.socket(),
         scenario: scenario_path.to_path_buf(),
         controller: controller.to_string(),
         rate_hz: Some(rate_hz),
         cpu: crate::PEER_CPU,
+        fifo: realtime.then_some(CONTROLLER_FIFO_PRIORITY),
     }))?;
     let report = peer.wait_ready()?;
     let mut port = UdsPlantPort {
@@ -236,16 +244,21 @@ pub fn over_uds(scenario_path: &Path, controller: &str, spec: LoopSpec) -> Resul
 
 /// The socket peer: the controller node serving states until the plant closes its
 /// side, then its CPU time in a last frame.
-pub fn uds_controller_peer(
-    path: &Path,
-    scenario: &Path,
-    name: &str,
-    rate_hz: Option<f64>,
-    cpu: usize,
-) -> Result<()> {
-    let report = peer_setup(cpu);
+pub fn uds_controller_peer(args: &SocketController) -> Result<()> {
+    let SocketController {
+        path,
+        scenario,
+        controller: name,
+        rate_hz,
+        cpu,
+        fifo,
+    } = args;
+    let mut report = peer_setup(*cpu);
+    if let Some(priority) = fifo {
+        report.pinned = format!("{}, {}", report.pinned, set_fifo(*priority));
+    }
     let mut scenario = Scenario::load(scenario)?;
-    if let Some(rate) = rate_hz {
+    if let Some(rate) = *rate_hz {
         scenario.run.rate_hz = rate;
     }
     let mut node = ControllerNode::new(
@@ -306,7 +319,12 @@ pub fn over_local(
     let scenario = &setup.scenario;
     let run_id = crate::unique_name("bench-local-");
     let delivery = runtime::link::Delivery::DropWhenFull;
-    let conditions = Conditions::apply();
+    let mut conditions = Conditions::apply();
+    // In real time the same scheduling as `hil run`: plant at the default priority,
+    // the controller one below.
+    if realtime {
+        conditions.fifo(DEFAULT_FIFO_PRIORITY);
+    }
     let done = Arc::new(AtomicBool::new(false));
     let period_ns = realtime.then(|| (1e9 / rate_hz).round() as u64);
 
@@ -320,7 +338,10 @@ pub fn over_local(
         std::thread::Builder::new()
             .name("bench-local-controller".into())
             .spawn(move || -> Result<(u64, String)> {
-                let pinned = describe(realtime::pin_to_cpu(crate::PEER_CPU), crate::PEER_CPU);
+                let mut pinned = describe(realtime::pin_to_cpu(crate::PEER_CPU), crate::PEER_CPU);
+                if period_ns.is_some() {
+                    pinned = format!("{pinned}, {}", set_fifo(CONTROLLER_FIFO_PRIORITY));
+                }
                 let link = Link::<Local>::open_as(&run_id, Process::Controller, delivery)?;
                 let wait = WaitConfig {
                     strategy: wait,

@@ -44,12 +44,22 @@ fn describe(result: Result<(), String>, granted: String) -> String {
     }
 }
 
+/// Switches the calling thread to SCHED_FIFO at `priority`; says what the OS granted.
+pub(crate) fn set_fifo(priority: i32) -> String {
+    describe(
+        realtime::set_fifo(priority),
+        format!("SCHED_FIFO {priority}"),
+    )
+}
+
 /// Pins the calling thread to [`PARENT_CPU`] and sets up the other conditions; restores
 /// the thread's affinity and timer slack when dropped (the PM QoS request stays: it is
 /// held for the life of the process).
 pub struct Conditions {
     affinity: Option<libc::cpu_set_t>,
     timer_slack: Option<libc::c_ulong>,
+    /// The thread's scheduling policy before [`Conditions::fifo`], restored on drop.
+    scheduler: Option<(i32, libc::sched_param)>,
     pub pinned: String,
     pub pm_qos: String,
 }
@@ -75,6 +85,7 @@ impl Conditions {
             timer_slack: (slack >= 0).then_some(slack as libc::c_ulong),
             pinned,
             pm_qos,
+            scheduler: None,
         }
     }
 
@@ -110,10 +121,30 @@ impl Conditions {
     }
 }
 
+impl Conditions {
+    /// Runs the calling thread as SCHED_FIFO at `priority` until these conditions are
+    /// dropped, as `hil run` runs its loop in real time; what the OS granted is added to
+    /// `pinned`.
+    pub fn fifo(&mut self, priority: i32) {
+        if self.scheduler.is_none() {
+            // SAFETY: reads the calling thread's policy into a plain struct.
+            self.scheduler = unsafe {
+                let mut param: libc::sched_param = std::mem::zeroed();
+                let policy = libc::sched_getscheduler(0);
+                (policy >= 0 && libc::sched_getparam(0, &mut param) == 0).then_some((policy, param))
+            };
+        }
+        self.pinned = format!("{}, {}", self.pinned, set_fifo(priority));
+    }
+}
+
 impl Drop for Conditions {
     fn drop(&mut self) {
         // SAFETY: restores values read from the kernel for this same thread.
         unsafe {
+            if let Some((policy, param)) = &self.scheduler {
+                libc::sched_setscheduler(0, *policy, param);
+            }
             if let Some(set) = &self.affinity {
                 libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set);
             }
@@ -406,6 +437,9 @@ pub struct SocketController {
     pub rate_hz: Option<f64>,
     #[arg(long, default_value_t = PEER_CPU)]
     pub cpu: usize,
+    /// Run as SCHED_FIFO at this priority (real time).
+    #[arg(long)]
+    pub fifo: Option<i32>,
 }
 
 /// What the peer does; the parent builds one and [`Peer::spawn`] turns it into the
@@ -449,9 +483,7 @@ impl PeerCommand {
                 iceoryx_raw::peer(&r.run_id, r.rounds.n, r.wait, r.rounds.cpu)
             }
             PeerRole::Uds(a) => uds::peer(&a.path, a.rounds.n, a.rounds.cpu),
-            PeerRole::UdsController(c) => {
-                loops::uds_controller_peer(&c.path, &c.scenario, &c.controller, c.rate_hz, c.cpu)
-            }
+            PeerRole::UdsController(c) => loops::uds_controller_peer(&c),
             PeerRole::Hog => hog::peer(),
         }
     }
@@ -481,6 +513,7 @@ mod tests {
                 controller: "pd".into(),
                 rate_hz: Some(2000.0),
                 cpu: 1,
+                fifo: Some(79),
             }),
             PeerRole::Hog,
         ] {

@@ -23,6 +23,20 @@ fn scenario() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/two_link.toml")
 }
 
+/// In real time both sides of a transport's loop are scheduled as `hil run` schedules
+/// them: the plant SCHED_FIFO 80, the controller 79 (or say why the OS refused).
+fn assert_scheduled_as_a_run(r: &LatencyResult) {
+    let (plant, controller) = r.pinned.split_once("; ").expect("two sides");
+    for (side, fifo) in [(plant, "SCHED_FIFO 80"), (controller, "SCHED_FIFO 79")] {
+        assert!(
+            side.ends_with(fifo) || side.contains("refused"),
+            "{}: {}",
+            r.name,
+            r.pinned
+        );
+    }
+}
+
 fn assert_ordered(r: &LatencyResult, samples: u64) {
     assert_eq!(r.samples, samples, "{}: samples", r.name);
     assert!(
@@ -158,6 +172,7 @@ fn uds_control_loop_in_realtime_runs_one_cycle_per_tick_with_latency() {
     // Paced by the clock: 500 ticks of 1 ms take at least 499 ms of wall time.
     assert!(r.wall_s >= 0.499, "wall {} s", r.wall_s);
     assert!(r.plant_cpu_share > 0.0 && r.controller_cpu_share > 0.0);
+    assert_scheduled_as_a_run(&r.latency);
     assert_eq!(
         leftovers(&std::env::temp_dir(), &ours(uds::DIR_PREFIX)),
         Vec::<PathBuf>::new()
@@ -200,6 +215,7 @@ fn thread_control_loop_runs_one_cycle_per_tick_and_lockstep_runs_them_all() {
     assert!(r.on_time > 0, "no torque arrived in time: {r:?}");
     assert_eq!(r.latency.samples, r.on_time);
     assert!(r.wall_s >= 0.499, "wall {} s", r.wall_s);
+    assert_scheduled_as_a_run(&r.latency);
     let r = loops::over_local(
         &scenario(),
         "smdob",
