@@ -119,6 +119,14 @@ fn quick_bench_writes_well_formed_results() {
         let t = &b["transports"][transport];
         ordered(&t["latency"], transport);
         assert_eq!(t["cycles"], 1000, "{transport}");
+        // The round trip by hop, as for the runs of `hil run`.
+        for hop in ["state_hop", "answer", "torque_hop"] {
+            let p50 = t["hops_us"][hop]["p50"].as_f64();
+            assert!(
+                p50.is_some_and(|x| x > 0.0),
+                "{transport}.hops_us.{hop}: {t}"
+            );
+        }
     }
     for v in [
         "realtime-1000-no-monitor",
@@ -173,6 +181,10 @@ fn quick_bench_writes_well_formed_results() {
     );
     assert!(md.contains("miss streaks at one phase") && md.contains("The probes' stalls kept to"));
     assert!(md.contains("steal ms beside / run") && md.contains("at the run's steal"));
+    assert!(
+        md.contains("| iceoryx2-local loop, no monitor | "),
+        "hop rows of the transports"
+    );
     assert!(
         std::fs::metadata(dir.path().join("latency.png"))
             .unwrap()

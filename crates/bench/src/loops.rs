@@ -72,6 +72,8 @@ pub struct LoopResult {
     /// State sent -> matching torque received, per on-time cycle.
     pub latency: LatencyResult,
     pub misses_by_cause: MissCauses,
+    /// The round trip's parts (state hop, the controller's answer, torque hop).
+    pub hops_us: Option<runtime::timing::HopsUs>,
     /// The host's floor beside the run (real time only).
     #[serde(flatten)]
     pub host: Expected,
@@ -176,6 +178,7 @@ impl<'a> Setup<'a> {
                 notes,
             ),
             misses_by_cause: counters.misses_by_cause,
+            hops_us: counters.hops_us,
             host: Expected::of_streaks(&crate::periodic::miss_streaks_ns(node.events())),
         }
     }

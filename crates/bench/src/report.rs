@@ -596,11 +596,11 @@ impl BenchReport {
         md += "\n## The round trip by hop, p50 / p99 (us): state sent -> received by the \
                controller, -> torque sent, -> seen by the plant\n\n\
                | run | state hop | answer | torque hop |\n|---|---:|---:|---:|\n";
-        for r in self.realtime.iter().chain(&self.variants) {
-            if let Some(h) = &r.hops_us {
+        for r in self.rows() {
+            if let Some(h) = &r.hops {
                 let pair = |l: &runtime::timing::LatencyUs| format!("{} / {}", f(l.p50), f(l.p99));
                 md += &format!(
-                    "| hil {} | {} | {} | {} |\n",
+                    "| {} | {} | {} | {} |\n",
                     r.name,
                     pair(&h.state_hop),
                     pair(&h.answer),
@@ -659,6 +659,7 @@ impl BenchReport {
             latency: [r.p50_us, r.p99_us, r.p999_us, r.max_us],
             misses: r.misses,
             causes: &r.misses_by_cause,
+            hops: r.hops_us,
             host: r.host,
         });
         let loops = self.transports.iter().map(|t| Row {
@@ -672,6 +673,7 @@ impl BenchReport {
             ],
             misses: t.misses,
             causes: &t.misses_by_cause,
+            hops: t.hops_us,
             host: t.host,
         });
         runs.chain(loops).collect()
@@ -826,6 +828,7 @@ struct Row<'a> {
     latency: [f64; 4],
     misses: u64,
     causes: &'a MissCauses,
+    hops: Option<runtime::timing::HopsUs>,
     host: Expected,
 }
 
