@@ -53,7 +53,7 @@ pub(crate) fn set_fifo(priority: i32) -> String {
 }
 
 /// Pins the calling thread to [`PARENT_CPU`] and sets up the other conditions; restores
-/// the thread's affinity and timer slack when dropped (the PM QoS request stays: it is
+/// the thread's affinity, timer slack and scheduling policy when dropped (the PM QoS request stays: it is
 /// held for the life of the process).
 pub struct Conditions {
     affinity: Option<libc::cpu_set_t>,
@@ -89,6 +89,21 @@ impl Conditions {
         }
     }
 
+    /// Runs the calling thread as SCHED_FIFO at `priority` until these conditions are
+    /// dropped, as `hil run` runs its loop in real time; what the OS granted is added to
+    /// `pinned`.
+    pub fn fifo(&mut self, priority: i32) {
+        if self.scheduler.is_none() {
+            // SAFETY: reads the calling thread's policy into a plain struct.
+            self.scheduler = unsafe {
+                let mut param: libc::sched_param = std::mem::zeroed();
+                let policy = libc::sched_getscheduler(0);
+                (policy >= 0 && libc::sched_getparam(0, &mut param) == 0).then_some((policy, param))
+            };
+        }
+        self.pinned = format!("{}, {}", self.pinned, set_fifo(priority));
+    }
+
     /// The `pinned` field of a result: both sides.
     pub fn pinned_with(&self, peer: &PeerReport) -> String {
         format!("parent: {}; peer: {}", self.pinned, peer.pinned)
@@ -118,23 +133,6 @@ impl Conditions {
             "cpu_dma_latency: parent {}, peer {}; timer slack 1 ns on both sides",
             self.pm_qos, peer.pm_qos
         )
-    }
-}
-
-impl Conditions {
-    /// Runs the calling thread as SCHED_FIFO at `priority` until these conditions are
-    /// dropped, as `hil run` runs its loop in real time; what the OS granted is added to
-    /// `pinned`.
-    pub fn fifo(&mut self, priority: i32) {
-        if self.scheduler.is_none() {
-            // SAFETY: reads the calling thread's policy into a plain struct.
-            self.scheduler = unsafe {
-                let mut param: libc::sched_param = std::mem::zeroed();
-                let policy = libc::sched_getscheduler(0);
-                (policy >= 0 && libc::sched_getparam(0, &mut param) == 0).then_some((policy, param))
-            };
-        }
-        self.pinned = format!("{}, {}", self.pinned, set_fifo(priority));
     }
 }
 
