@@ -325,9 +325,9 @@ impl Experiment {
             (false, None) => None,
         };
         if realtime
-            && fifo.is_some()
             && k.wait == WaitStrategy::Spin
-            && let Some(note) = runtime::realtime::throttling_of_a_spinning_thread()
+            && let Some(priority) = fifo
+            && let Some(note) = runtime::realtime::throttling_of_a_spinning_thread(priority)
         {
             runtime::say!("hil: warning: --wait spin: {note}");
         }

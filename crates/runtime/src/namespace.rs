@@ -71,8 +71,33 @@ pub fn list_nodes(run_id: &str) -> Result<Vec<NodeInfo>> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| anyhow!("cannot list iceoryx2 nodes: {e:?}"))?;
+    .map_err(cannot_list_nodes)?;
     Ok(nodes)
+}
+
+/// The error of a failed node listing. iceoryx2 keeps its node files in one directory
+/// for every user, made by whoever ran first and closed to others (mode 750): a
+/// second local user is refused, and is told whose it is.
+fn cannot_list_nodes(e: impl std::fmt::Debug) -> anyhow::Error {
+    let error = format!("{e:?}");
+    let dir = std::path::Path::new("/tmp/iceoryx2");
+    match std::fs::metadata(dir) {
+        Ok(meta) if error.contains("InsufficientPermissions") => {
+            anyhow!("{}", permission_hint(dir, &meta, &error))
+        }
+        _ => anyhow!("cannot list iceoryx2 nodes: {error}"),
+    }
+}
+
+fn permission_hint(dir: &std::path::Path, meta: &std::fs::Metadata, error: &str) -> String {
+    use std::os::unix::fs::MetadataExt;
+    format!(
+        "cannot list iceoryx2 nodes ({error}): {} belongs to uid {} (mode {:o}); run as \
+         that user, or remove the directory when none of its runs is live",
+        dir.display(),
+        meta.uid(),
+        meta.mode() & 0o7777
+    )
 }
 
 /// Whether `pid` is a running process: not gone, and not a zombie whose node iceoryx2
@@ -96,7 +121,7 @@ pub fn remove_dead_nodes(run_id: &str) -> Result<usize> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| anyhow!("cannot list iceoryx2 nodes: {e:?}"))?;
+    .map_err(cannot_list_nodes)?;
     let count = dead.len();
     for view in dead {
         // Another process may be cleaning the same node; that is fine.
@@ -226,7 +251,24 @@ pub fn peer(run_id: &str, process: ipc_types::messages::Process) -> Result<PeerS
 
 #[cfg(test)]
 mod tests {
-    use super::run_id_of_file;
+    use super::{permission_hint, run_id_of_file};
+
+    #[test]
+    fn a_refused_listing_names_the_directory_its_owner_and_mode() {
+        let dir = std::env::temp_dir();
+        let meta = std::fs::metadata(&dir).unwrap();
+        let hint = permission_hint(&dir, &meta, "InsufficientPermissions");
+        use std::os::unix::fs::MetadataExt;
+        assert!(
+            hint.contains(&format!("{} belongs to uid {}", dir.display(), meta.uid())),
+            "{hint}"
+        );
+        assert!(
+            hint.contains(&format!("mode {:o}", meta.mode() & 0o7777)),
+            "{hint}"
+        );
+        assert!(hint.contains("InsufficientPermissions"), "{hint}");
+    }
 
     #[test]
     fn run_ids_are_read_from_every_kind_of_file_name() {

@@ -130,12 +130,29 @@ pub fn apply(request: &RealtimeRequest, process: &str) -> RealtimeReport {
 }
 
 /// What the kernel's real-time throttling does to a SCHED_FIFO thread that never sleeps
-/// (`--wait spin`), from `/proc/sys/kernel/sched_rt_{runtime,period}_us`: `None` if it
-/// is off or unreadable. A thread that sleeps between cycles, as the hybrid wait does,
+/// (`--wait spin`) at `priority`, from `/proc/sys/kernel/sched_rt_{runtime,period}_us`:
+/// `None` if it is off or unreadable, or this user will not get SCHED_FIFO. A thread that sleeps between cycles, as the hybrid wait does,
 /// never reaches the limit.
-pub fn throttling_of_a_spinning_thread() -> Option<String> {
+pub fn throttling_of_a_spinning_thread(priority: i32) -> Option<String> {
+    // SAFETY: geteuid has no preconditions; getrlimit writes one plain struct.
+    let (euid, rtprio) = unsafe {
+        let mut limit: libc::rlimit = std::mem::zeroed();
+        let rtprio =
+            (libc::getrlimit(libc::RLIMIT_RTPRIO, &mut limit) == 0).then_some(limit.rlim_cur);
+        (libc::geteuid(), rtprio)
+    };
+    if !fifo_granted(euid, rtprio, priority) {
+        return None;
+    }
     let read = |name: &str| std::fs::read_to_string(format!("/proc/sys/kernel/{name}")).ok();
     throttling_note(&read("sched_rt_runtime_us")?, &read("sched_rt_period_us")?)
+}
+
+/// Whether the kernel grants SCHED_FIFO at `priority`: to root, or up to the
+/// `RLIMIT_RTPRIO` limit (CAP_SYS_NICE alone is not looked at). Only a loop that gets
+/// SCHED_FIFO is throttled; one refused it runs as a normal thread.
+fn fifo_granted(euid: u32, rtprio_limit: Option<libc::rlim_t>, priority: i32) -> bool {
+    euid == 0 || rtprio_limit.is_some_and(|limit| limit >= priority.max(0) as libc::rlim_t)
 }
 
 fn throttling_note(runtime_us: &str, period_us: &str) -> Option<String> {
@@ -163,6 +180,21 @@ pub fn online_cpus() -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_a_loop_granted_fifo_is_throttled() {
+        assert!(fifo_granted(0, Some(0), 80), "root");
+        assert!(
+            fifo_granted(1000, Some(99), 80),
+            "a user allowed priority 99"
+        );
+        assert!(!fifo_granted(1000, Some(50), 80), "a user allowed up to 50");
+        assert!(
+            !fifo_granted(1000, Some(0), 80),
+            "a user with no real-time limit"
+        );
+        assert!(!fifo_granted(1000, None, 80));
+    }
 
     #[test]
     fn throttling_is_named_only_when_it_parks_a_spinning_thread() {
