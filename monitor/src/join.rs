@@ -3,16 +3,18 @@
 //! (gaps in each stream's sequence numbers; states come inside the truths, so a lost
 //! truth is a lost state too and counts once).
 //!
+//! Every record's figures of merit (`qd`, `e1`, `f0 + B0 u`) come from the plant's
+//! state and truth and the scenario ([`TruthModel`]), whether or not the telemetry came.
 //! A cycle whose telemetry never comes (the controller was stalled or dead) is still
-//! recorded once the plant is `lag` cycles further, with `e1` computed from the
-//! reference and the flag [`NO_TELEMETRY`]; it is kept out of the metrics, which need
-//! the controller's estimate.
+//! recorded once the plant is `lag` cycles further, flagged [`NO_TELEMETRY`]; it counts
+//! for tracking and effort, not for the estimation error, which needs the controller's
+//! estimate.
 
 use crate::CycleRecord;
 #[cfg(test)]
 use crate::MAX_DOF;
+use crate::truth::TruthModel;
 use ipc_types::messages::{State, Telemetry, Truth};
-use scenario::Signal;
 
 pub use crate::record::NO_TELEMETRY;
 
@@ -47,8 +49,7 @@ impl GapCounter {
 }
 
 pub struct Joiner {
-    dof: usize,
-    reference: Vec<Signal>,
+    model: TruthModel,
     ring: Vec<Slot>,
     next: Option<u64>,
     /// Emit without telemetry once the plant's truth is this many cycles ahead
@@ -62,10 +63,9 @@ pub struct Joiner {
 }
 
 impl Joiner {
-    pub fn new(dof: usize, reference: &[Signal], lag: u64) -> Joiner {
+    pub fn new(model: TruthModel, lag: u64) -> Joiner {
         Joiner {
-            dof,
-            reference: reference.to_vec(),
+            model,
             ring: vec![
                 Slot {
                     seq: u64::MAX,
@@ -161,17 +161,21 @@ impl Joiner {
             // By reference: a slot is 1 KiB, and this runs for every cycle.
             let slot = &self.ring[n as usize % RING];
             let here = slot.seq == n;
-            let (reference, dof) = (&self.reference, self.dof);
+            let model = &self.model;
             match (
                 here.then_some(slot.state.as_ref()).flatten(),
                 here.then_some(slot.truth.as_ref()).flatten(),
                 here.then_some(slot.telemetry.as_ref()).flatten(),
             ) {
-                (Some(state), Some(truth), Some(telemetry)) => {
-                    emit(&record(reference, dof, state, truth, Some(telemetry)), true)
-                }
+                (Some(state), Some(truth), Some(telemetry)) => emit(
+                    &CycleRecord::from_messages(state, truth, Some(telemetry), model),
+                    true,
+                ),
                 (Some(state), Some(truth), None) if give_up => {
-                    emit(&record(reference, dof, state, truth, None), false);
+                    emit(
+                        &CycleRecord::from_messages(state, truth, None, model),
+                        false,
+                    );
                     self.without_telemetry += 1;
                 }
                 // Lost state or truth (already counted as a gap): skip the cycle.
@@ -183,28 +187,10 @@ impl Joiner {
     }
 }
 
-/// The record of a cycle; without telemetry, `qd` and `e1` come from the reference.
-fn record(
-    reference: &[Signal],
-    dof: usize,
-    state: &State,
-    truth: &Truth,
-    telemetry: Option<&Telemetry>,
-) -> CycleRecord {
-    let mut r = CycleRecord::from_messages(state, truth, telemetry);
-    if telemetry.is_none() {
-        for (j, signal) in reference.iter().enumerate().take(dof) {
-            r.qd[j] = signal.value(state.t);
-            r.e1[j] = r.qd[j] - state.q[j];
-        }
-    }
-    r
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use scenario::Shape;
+    use scenario::{Shape, Signal};
 
     fn state(seq: u64) -> State {
         let mut q = [0.0; MAX_DOF];
@@ -254,18 +240,22 @@ mod tests {
             ..Default::default()
         }
     }
-    fn reference() -> Vec<Signal> {
-        vec![Signal {
+    /// scenarios/one_link.toml with the reference `qd = 1`.
+    fn model() -> TruthModel {
+        let path = format!("{}/../scenarios/one_link.toml", env!("CARGO_MANIFEST_DIR"));
+        let mut s = scenario::Scenario::load(path).unwrap();
+        s.controller.reference = vec![Signal {
             offset: 1.0,
             amplitude: 0.0,
             omega: 0.0,
             shape: Shape::Constant,
-        }]
+        }];
+        TruthModel::from_scenario(&s)
     }
 
     #[test]
     fn joins_out_of_order_arrivals_in_cycle_order() {
-        let mut j = Joiner::new(1, &reference(), u64::MAX);
+        let mut j = Joiner::new(model(), u64::MAX);
         for k in 0..10 {
             j.on_state(&state(k));
         }
@@ -284,19 +274,25 @@ mod tests {
 
     #[test]
     fn waits_for_telemetry_then_gives_up_after_the_lag() {
-        let mut j = Joiner::new(1, &reference(), 3);
+        let mut j = Joiner::new(model(), 3);
         for k in 0..6 {
             j.on_state(&state(k));
             j.on_truth(&truth(k));
         }
         j.on_telemetry(&telemetry(0, 0));
         let mut got = Vec::new();
-        j.emit(false, |r, full| got.push((r.cycle, full, r.e1[0])));
-        // Cycle 0 is complete; 1 and 2 are 3+ cycles old: recorded without telemetry,
-        // e1 from the reference (1.0 - q).
+        j.emit(false, |r, full| {
+            got.push((r.cycle, full, r.e1[0], r.claimed_e1[0]))
+        });
+        // Cycle 0 is complete; 1 and 2 are 3+ cycles old: recorded without telemetry.
+        // Every e1 is the reference's (1.0 - q), whatever the telemetry claimed (0.25).
         assert_eq!(
             got,
-            vec![(0, true, 0.25), (1, false, 0.0), (2, false, -1.0)]
+            vec![
+                (0, true, 1.0, 0.25),
+                (1, false, 0.0, 0.0),
+                (2, false, -1.0, 0.0)
+            ]
         );
         assert_eq!(j.without_telemetry(), 2);
         let mut rest = Vec::new();
@@ -306,7 +302,7 @@ mod tests {
 
     #[test]
     fn gaps_in_each_stream_count_as_lost() {
-        let mut j = Joiner::new(1, &reference(), u64::MAX);
+        let mut j = Joiner::new(model(), u64::MAX);
         for k in [0, 1, 4, 5] {
             j.on_state(&state(k));
         }
@@ -326,7 +322,7 @@ mod tests {
 
     #[test]
     fn a_new_controller_restarts_the_telemetry_count() {
-        let mut j = Joiner::new(1, &reference(), u64::MAX);
+        let mut j = Joiner::new(model(), u64::MAX);
         j.on_telemetry(&telemetry(0, 0));
         j.on_telemetry(&telemetry(1, 1));
         let mut restarted = telemetry(50, 0);

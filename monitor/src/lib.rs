@@ -2,7 +2,8 @@
 //! metrics ([`metrics`]), the `summary.json` contract ([`summary`]),
 //! the bincode recording written off the receive loop ([`recording`]), figures
 //! ([`figures`]), the live status line ([`live`]) and the join of the three message
-//! streams into cycle records ([`join`]), and when the monitor drains in real time
+//! streams into cycle records ([`join`]) with the figures of merit computed from the
+//! plant's truth and the scenario ([`truth`]), and when the monitor drains in real time
 //! ([`pace`]).
 //!
 //! Nothing here touches IPC: the [`Recorder`] takes the run's messages from whatever
@@ -21,6 +22,7 @@ pub mod recorder;
 pub mod recording;
 pub mod report;
 pub mod summary;
+pub mod truth;
 
 /// The most joints a scenario may have (same constant as the scenario schema and IPC types).
 pub const MAX_DOF: usize = scenario::MAX_DOF;
@@ -35,7 +37,8 @@ pub use figures::{
 pub use histogram::LatencyHistogram;
 pub use live::status_line;
 pub use metrics::{
-    Effort, Estimation, Metrics, MetricsAccumulator, Tracking, hf_share, hf_share_u,
+    ControllerClaims, Effort, Estimation, Metrics, MetricsAccumulator, Tracking, hf_share,
+    hf_share_u,
 };
 pub use record::{CycleRecord, EventRecord};
 pub use recorder::{Keep, Recorder};
@@ -44,3 +47,4 @@ pub use recording::{
     RecordingWriter, SegmentEnd, read_recording, read_recording_status, read_segments,
 };
 pub use summary::{LatencyUs, ProcessMap, RecordingSummary, Summary, SummaryError, Timing};
+pub use truth::TruthModel;

@@ -8,7 +8,8 @@ use rustfft::FftPlanner;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
 
-/// `"tracking"` group: per-joint statistics of `e1 = qd - q`.
+/// `"tracking"` group: per-joint statistics of `e1 = qd - q`, with `qd` the scenario's
+/// reference and `q` the plant's measured state (never the controller's telemetry).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tracking {
     /// `sqrt(mean_k e1_k^2)` over the whole run.
@@ -22,7 +23,9 @@ pub struct Tracking {
     pub max_abs_e1_second_half: Vec<f64>,
 }
 
-/// `"estimation"` group: per-joint statistics of `dtilde = dbar - dhat`.
+/// `"estimation"` group: per-joint statistics of `dtilde = dbar - dhat`, with `dbar`
+/// from the plant's true acceleration and the monitor's `f0 + B0 u` at the applied
+/// torque, and `dhat` the controller's claimed estimate (which is what is judged).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Estimation {
     /// `sqrt(mean_k dtilde_k^2)` over the records with `t >= duration/2`.
@@ -41,7 +44,29 @@ pub struct Effort {
     pub tv_u: Vec<f64>,
 }
 
-/// The three metric groups of `summary.json`. Arrays have one entry per joint.
+/// `"controller_claims"` group: what the controller's telemetry says, and how far it is
+/// from the truth, over the cycles with telemetry. An honest controller whose torque
+/// acted unchanged (a lockstep run that never saturates) has every error exactly 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ControllerClaims {
+    /// Cycles whose telemetry was recorded (the claims compared).
+    pub cycles: u64,
+    /// `rms_e1_second_half` of the telemetry's `e1`.
+    #[serde(with = "crate::summary::nullable_vec")]
+    pub rms_e1_second_half: Vec<f64>,
+    /// `rms_dtilde_second_half` with the telemetry's `f0 + B0 u` in `dbar`.
+    #[serde(with = "crate::summary::nullable_vec")]
+    pub rms_dtilde_second_half: Vec<f64>,
+    /// `max_k |claimed e1_k - e1_k|` over the whole run.
+    #[serde(with = "crate::summary::nullable_vec")]
+    pub max_abs_e1_error: Vec<f64>,
+    /// `max_k |claimed (f0 + B0 u)_k - (f0 + B0 u)_k|` over the whole run (the applied
+    /// torque differs from the commanded one where it saturated or was held).
+    #[serde(with = "crate::summary::nullable_vec")]
+    pub max_abs_nominal_acc_error: Vec<f64>,
+}
+
+/// The metric groups of `summary.json`. Arrays have one entry per joint.
 /// A statistic over no records (e.g. a run stopped before half time) is NaN,
 /// which `summary.json` writes as `null`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,6 +74,7 @@ pub struct Metrics {
     pub tracking: Tracking,
     pub estimation: Estimation,
     pub effort: Effort,
+    pub controller_claims: ControllerClaims,
 }
 
 /// Streaming accumulator of [`Metrics`]: `push` is O(dof), allocation-free, and the
@@ -69,6 +95,18 @@ pub struct MetricsAccumulator {
     sum_u_sq: Joints,
     tv_u: Joints,
     prev_u: Option<Joints>,
+    claims: ClaimsAccumulator,
+}
+
+/// The sums behind [`ControllerClaims`].
+#[derive(Debug, Clone)]
+struct ClaimsAccumulator {
+    n: u64,
+    n_second_half: u64,
+    sum_e1_sq_second_half: Joints,
+    sum_dtilde_sq_second_half: Joints,
+    max_abs_e1_error: Joints,
+    max_abs_nominal_acc_error: Joints,
 }
 
 impl MetricsAccumulator {
@@ -89,6 +127,14 @@ impl MetricsAccumulator {
             sum_u_sq: z,
             tv_u: z,
             prev_u: None,
+            claims: ClaimsAccumulator {
+                n: 0,
+                n_second_half: 0,
+                sum_e1_sq_second_half: z,
+                sum_dtilde_sq_second_half: z,
+                max_abs_e1_error: z,
+                max_abs_nominal_acc_error: z,
+            },
         }
     }
 
@@ -106,7 +152,8 @@ impl MetricsAccumulator {
     }
 
     /// Adds a cycle whose controller telemetry is missing (the controller was stalled or
-    /// dead): it counts for tracking and effort, not for the estimation error.
+    /// dead): it counts for tracking and effort, not for the estimation error or the
+    /// claims.
     pub fn push_without_estimate(&mut self, r: &CycleRecord) {
         self.add(r, false);
     }
@@ -125,6 +172,9 @@ impl MetricsAccumulator {
             }
         }
         self.prev_u = Some(r.u);
+        if with_estimate {
+            self.add_claims(r);
+        }
         if r.t >= self.half_t {
             self.n_second_half += 1;
             for j in 0..n {
@@ -138,6 +188,26 @@ impl MetricsAccumulator {
                 for j in 0..n {
                     self.sum_dtilde_sq_second_half[j] += dtilde[j] * dtilde[j];
                 }
+            }
+        }
+    }
+
+    #[allow(clippy::needless_range_loop)]
+    fn add_claims(&mut self, r: &CycleRecord) {
+        let (n, c) = (self.dof, &mut self.claims);
+        c.n += 1;
+        for j in 0..n {
+            let e1_error = (r.claimed_e1[j] - r.e1[j]).abs();
+            c.max_abs_e1_error[j] = nan_max(c.max_abs_e1_error[j], e1_error);
+            let acc_error = (r.claimed_nominal_acc[j] - r.nominal_acc[j]).abs();
+            c.max_abs_nominal_acc_error[j] = nan_max(c.max_abs_nominal_acc_error[j], acc_error);
+        }
+        if r.t >= self.half_t {
+            c.n_second_half += 1;
+            let dtilde = r.claimed_dtilde();
+            for j in 0..n {
+                c.sum_e1_sq_second_half[j] += r.claimed_e1[j] * r.claimed_e1[j];
+                c.sum_dtilde_sq_second_half[j] += dtilde[j] * dtilde[j];
             }
         }
     }
@@ -157,11 +227,15 @@ impl MetricsAccumulator {
                 })
                 .collect()
         };
-        let max_abs = if self.n_second_half == 0 {
-            vec![f64::NAN; n]
-        } else {
-            self.max_abs_e1_second_half[..n].to_vec()
+        let unless_empty = |v: &Joints, count: u64| -> Vec<f64> {
+            if count == 0 {
+                vec![f64::NAN; n]
+            } else {
+                v[..n].to_vec()
+            }
         };
+        let max_abs = unless_empty(&self.max_abs_e1_second_half, self.n_second_half);
+        let c = &self.claims;
         Metrics {
             tracking: Tracking {
                 rms_e1: rms(&self.sum_e1_sq, self.n_all),
@@ -176,11 +250,14 @@ impl MetricsAccumulator {
             },
             effort: Effort {
                 rms_u: rms(&self.sum_u_sq, self.n_all),
-                tv_u: if self.n_all == 0 {
-                    vec![f64::NAN; n]
-                } else {
-                    self.tv_u[..n].to_vec()
-                },
+                tv_u: unless_empty(&self.tv_u, self.n_all),
+            },
+            controller_claims: ControllerClaims {
+                cycles: c.n,
+                rms_e1_second_half: rms(&c.sum_e1_sq_second_half, c.n_second_half),
+                rms_dtilde_second_half: rms(&c.sum_dtilde_sq_second_half, c.n_second_half),
+                max_abs_e1_error: unless_empty(&c.max_abs_e1_error, c.n),
+                max_abs_nominal_acc_error: unless_empty(&c.max_abs_nominal_acc_error, c.n),
             },
         }
     }
@@ -369,6 +446,45 @@ mod tests {
         none.push_without_estimate(&r);
         assert!(none.finish().estimation.rms_dtilde_second_half[0].is_nan());
         assert_eq!(none.finish().tracking.rms_e1[0], 2.0);
+    }
+
+    /// A controller claiming perfect tracking and a `f0 + B0 u` that zeroes its dtilde:
+    /// tracking and estimation are the truth's, the claims group shows the claims and
+    /// how far they are from it.
+    #[test]
+    fn claims_are_reported_apart_from_the_truth() {
+        let mut acc = MetricsAccumulator::new(1, 2.0);
+        for k in 0..4 {
+            let mut r = CycleRecord::zeroed(k, k as f64 * 0.5, 1);
+            r.e1[0] = 0.5;
+            r.nominal_acc[0] = 1.0;
+            r.qdd_true[0] = 1.0;
+            r.claimed_e1[0] = 0.0;
+            r.claimed_nominal_acc[0] = 3.0;
+            acc.push(&r);
+        }
+        let mut silent = CycleRecord::zeroed(4, 2.0, 1);
+        silent.claimed_e1[0] = 100.0;
+        acc.push_without_estimate(&silent);
+        let m = acc.finish();
+        assert_eq!(
+            m.tracking.rms_e1_second_half,
+            vec![((0.25 + 0.25) / 3.0f64).sqrt()]
+        );
+        assert_eq!(m.estimation.rms_dtilde_second_half, vec![0.0]);
+        let c = &m.controller_claims;
+        assert_eq!(c.cycles, 4, "the cycle without telemetry claims nothing");
+        assert_eq!(c.rms_e1_second_half, vec![0.0]);
+        assert_eq!(c.rms_dtilde_second_half, vec![2.0]);
+        assert_eq!(c.max_abs_e1_error, vec![0.5]);
+        assert_eq!(c.max_abs_nominal_acc_error, vec![2.0]);
+        let mut liar = CycleRecord::zeroed(5, 2.5, 1);
+        liar.claimed_e1[0] = f64::NAN;
+        acc.push(&liar);
+        assert!(acc.finish().controller_claims.max_abs_e1_error[0].is_nan());
+        let none = MetricsAccumulator::new(1, 2.0).finish().controller_claims;
+        assert_eq!(none.cycles, 0);
+        assert!(none.max_abs_e1_error[0].is_nan() && none.rms_e1_second_half[0].is_nan());
     }
 
     #[test]

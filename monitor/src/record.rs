@@ -1,12 +1,14 @@
 //! One joined control cycle, and the discrete events of a run.
 
+use crate::truth::TruthModel;
 use crate::{Joints, MAX_DOF};
 use ipc_types::messages::{CycleStamps, State, Telemetry, Truth};
 use serde::{Deserialize, Serialize};
 
-/// One control cycle k as the monitor stores it: the plant's measured state, the
-/// controller's telemetry and the plant's ground truth, joined on the cycle number.
-/// Every metric and figure is computed from a sequence of these.
+/// One control cycle k as the monitor stores it: the plant's measured state and ground
+/// truth, the figures of merit the monitor computed from them and the scenario, and the
+/// controller's telemetry (its claims), joined on the cycle number. Every metric and
+/// figure is computed from a sequence of these.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CycleRecord {
     pub cycle: u64,
@@ -18,7 +20,8 @@ pub struct CycleRecord {
     pub q: Joints,
     #[serde(with = "joints_serde")]
     pub dq: Joints,
-    /// Reference `qd` and tracking error `e1 = qd - q` (controller telemetry).
+    /// The scenario's reference `qd` at `t` and the tracking error `e1 = qd - q` with the
+    /// plant's measured `q`: the monitor's ([`crate::truth`]), never the controller's.
     #[serde(with = "joints_serde")]
     pub qd: Joints,
     #[serde(with = "joints_serde")]
@@ -30,14 +33,25 @@ pub struct CycleRecord {
     /// without telemetry): what a replay of the controller must reproduce.
     #[serde(with = "joints_serde")]
     pub u_cmd: Joints,
-    /// Observer estimate `dhat_k` used in `u_k`, and the velocity estimate `xhat`.
+    /// The controller's claims, from its telemetry (zero without telemetry): the
+    /// observer estimate `dhat_k` used in `u_k` and the velocity estimate `xhat`, which
+    /// only the controller knows.
     #[serde(with = "joints_serde")]
     pub dhat: Joints,
     #[serde(with = "joints_serde")]
     pub xhat: Joints,
-    /// `f0(x_k) + B0(x_k) u_k` as the controller computed it.
+    /// `f0(x_k) + B0(x_k) u_k` of the scenario's nominal model at the plant's state and
+    /// the applied torque (the monitor's).
     #[serde(with = "joints_serde")]
     pub nominal_acc: Joints,
+    /// What the controller's telemetry claims for `qd`, `e1` and `f0 + B0 u`: kept to
+    /// show how far a controller's account is from the truth, never used for a verdict.
+    #[serde(with = "joints_serde")]
+    pub claimed_qd: Joints,
+    #[serde(with = "joints_serde")]
+    pub claimed_e1: Joints,
+    #[serde(with = "joints_serde")]
+    pub claimed_nominal_acc: Joints,
     /// Ground truth from the plant: true acceleration and disturbance d(t).
     #[serde(with = "joints_serde")]
     pub qdd_true: Joints,
@@ -60,10 +74,16 @@ pub struct CycleRecord {
 pub const NO_TELEMETRY: u32 = 1 << 16;
 
 impl CycleRecord {
-    /// The one way a record is made: cycle k's state and truth from the plant, and the
-    /// controller's telemetry answering it (`None`: it never came; `qd`, `e1` and the
-    /// estimates are then zero and the record is flagged [`NO_TELEMETRY`]).
-    pub fn from_messages(state: &State, truth: &Truth, telemetry: Option<&Telemetry>) -> Self {
+    /// The one way a record is made: cycle k's state and truth from the plant, the
+    /// figures of merit `model` computes from them, and the controller's telemetry
+    /// answering it (`None`: it never came; its claims and estimates are then zero and
+    /// the record is flagged [`NO_TELEMETRY`]).
+    pub fn from_messages(
+        state: &State,
+        truth: &Truth,
+        telemetry: Option<&Telemetry>,
+        model: &TruthModel,
+    ) -> Self {
         let mut r = CycleRecord::zeroed(state.seq, state.t, state.dof);
         r.q = state.q;
         r.dq = state.dq;
@@ -74,15 +94,19 @@ impl CycleRecord {
         r.flags = truth.flags;
         r.state_flags = state.flags;
         r.stamps = truth.stamps;
+        let figures = model.evaluate(state.t, &state.q, &state.dq, &truth.applied_u);
+        r.qd = figures.qd;
+        r.e1 = figures.e1;
+        r.nominal_acc = figures.nominal_acc;
         match telemetry {
             Some(m) => {
                 r.u_cmd = m.u;
                 r.controller_id = m.controller_id;
-                r.qd = m.qd;
-                r.e1 = m.e1;
                 r.dhat = m.dhat;
                 r.xhat = m.xhat;
-                r.nominal_acc = m.nominal_acc;
+                r.claimed_qd = m.qd;
+                r.claimed_e1 = m.e1;
+                r.claimed_nominal_acc = m.nominal_acc;
             }
             None => r.flags |= NO_TELEMETRY,
         }
@@ -105,6 +129,9 @@ impl CycleRecord {
             dhat: z,
             xhat: z,
             nominal_acc: z,
+            claimed_qd: z,
+            claimed_e1: z,
+            claimed_nominal_acc: z,
             qdd_true: z,
             disturbance: z,
             latency_ns: 0,
@@ -115,13 +142,10 @@ impl CycleRecord {
         }
     }
 
-    /// Lumped uncertainty `dbar_k = qdd_true_k - (f0(x_k) + B0(x_k) u_k)` (docs/ARCHITECTURE.md, section 2).
+    /// Lumped uncertainty `dbar_k = qdd_true_k - (f0(x_k) + B0(x_k) u_k)` with the
+    /// monitor's nominal acceleration (docs/ARCHITECTURE.md, section 2).
     pub fn dbar(&self) -> Joints {
-        let mut out = [0.0; MAX_DOF];
-        for ((o, a), n) in out.iter_mut().zip(&self.qdd_true).zip(&self.nominal_acc) {
-            *o = a - n;
-        }
-        out
+        difference(&self.qdd_true, &self.nominal_acc)
     }
 
     /// Whether the controller's telemetry for this cycle was recorded.
@@ -142,14 +166,29 @@ impl CycleRecord {
         }
     }
 
-    /// Estimation error `dtilde_k = dbar_k - dhat_k`.
+    /// Estimation error `dtilde_k = dbar_k - dhat_k`: the true `dbar` against the
+    /// controller's claimed estimate, which is what is being judged.
     pub fn dtilde(&self) -> Joints {
-        let mut out = self.dbar();
-        for (o, h) in out.iter_mut().zip(&self.dhat) {
-            *o -= h;
-        }
-        out
+        difference(&self.dbar(), &self.dhat)
     }
+
+    /// The estimation error as the controller's own `f0 + B0 u` would have it:
+    /// `qdd_true - claimed_nominal_acc - dhat`.
+    pub fn claimed_dtilde(&self) -> Joints {
+        difference(
+            &difference(&self.qdd_true, &self.claimed_nominal_acc),
+            &self.dhat,
+        )
+    }
+}
+
+/// `a - b` per joint.
+fn difference(a: &Joints, b: &Joints) -> Joints {
+    let mut out = [0.0; MAX_DOF];
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        *o = x - y;
+    }
+    out
 }
 
 /// Serde for [`Joints`] that drops trailing `+0.0` entries (the unused joints beyond
@@ -207,6 +246,70 @@ mod tests {
         r.dhat[..2].copy_from_slice(&[0.25, -4.0]);
         assert_eq!(&r.dbar()[..3], &[1.0, -3.0, 0.0]);
         assert_eq!(&r.dtilde()[..3], &[0.75, 1.0, 0.0]);
+        r.claimed_nominal_acc[..2].copy_from_slice(&[1.5, -2.0]);
+        assert_eq!(&r.claimed_dtilde()[..3], &[-0.25, 4.0, 0.0]);
+        assert_eq!(
+            &r.dtilde()[..3],
+            &[0.75, 1.0, 0.0],
+            "the claim changes nothing"
+        );
+    }
+
+    fn one_link() -> TruthModel {
+        let path = format!("{}/../scenarios/one_link.toml", env!("CARGO_MANIFEST_DIR"));
+        TruthModel::from_scenario(&scenario::Scenario::load(path).unwrap())
+    }
+
+    /// A controller claiming perfect tracking and a nominal acceleration that zeroes its
+    /// dtilde, while its torque was saturated: the record's figures are the plant's.
+    #[test]
+    fn a_record_takes_its_figures_from_the_truth_and_keeps_the_claims_apart() {
+        let (t, q, dq) = (1.25, 0.4, -0.5);
+        let mut state = State {
+            seq: 1250,
+            t,
+            dof: 1,
+            ..Default::default()
+        };
+        state.q[0] = q;
+        state.dq[0] = dq;
+        let mut truth = Truth {
+            seq: 1250,
+            t,
+            dof: 1,
+            ..Default::default()
+        };
+        truth.applied_u[0] = 50.0;
+        truth.qdd[0] = 30.0;
+        let mut telemetry = Telemetry {
+            seq: 1250,
+            t,
+            dof: 1,
+            controller_id: 3,
+            ..Default::default()
+        };
+        telemetry.u[0] = 1e300;
+        telemetry.qd[0] = q;
+        telemetry.dhat[0] = 0.5;
+        telemetry.nominal_acc[0] = 29.5;
+        let r = CycleRecord::from_messages(&state, &truth, Some(&telemetry), &one_link());
+        // scenarios/one_link.toml: qd = cos t, f0 = -3.9 sin q, B0 = 1 / 0.8.
+        assert_eq!(r.qd[0], t.cos());
+        assert_eq!(r.e1[0], t.cos() - q);
+        assert_eq!(r.nominal_acc[0], -3.9 * q.sin() + 50.0 / 0.8);
+        assert_eq!(r.dtilde()[0], 30.0 - (-3.9 * q.sin() + 50.0 / 0.8) - 0.5);
+        assert_eq!((r.claimed_qd[0], r.claimed_e1[0]), (q, 0.0));
+        assert_eq!(r.claimed_dtilde()[0], 0.0);
+        assert_eq!((r.u[0], r.u_cmd[0], r.dhat[0]), (50.0, 1e300, 0.5));
+        assert!(r.has_telemetry());
+        // Without telemetry the figures are the same; only the claims are missing.
+        let bare = CycleRecord::from_messages(&state, &truth, None, &one_link());
+        assert!(!bare.has_telemetry());
+        assert_eq!((bare.e1, bare.nominal_acc), (r.e1, r.nominal_acc));
+        assert_eq!(
+            (bare.claimed_e1, bare.dhat),
+            ([0.0; MAX_DOF], [0.0; MAX_DOF])
+        );
     }
 
     #[test]
@@ -222,7 +325,7 @@ mod tests {
         assert_eq!(back.q[1].to_bits(), (-0.0f64).to_bits());
         assert_eq!(back.dq, r.dq);
         assert_eq!(back, r);
-        // 3 fields with data (2 + 2 + 7 numbers) and 9 empty ones, plus a few scalars.
+        // 3 fields with data (2 + 2 + 7 numbers) and 12 empty ones, plus a few scalars.
         assert!(bytes.len() < 8 * 11 + 12 + 50, "{} bytes", bytes.len());
         let too_long = serde_json::json!([1, 2, 3, 4, 5, 6, 7, 8]);
         assert!(joints_serde::deserialize(too_long).is_err());

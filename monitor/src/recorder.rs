@@ -6,6 +6,7 @@
 //! lockstep run's numbers equal the in-process run's by construction.
 
 use crate::join::Joiner;
+use crate::truth::TruthModel;
 use crate::{CycleRecord, LatencyHistogram, MetricsAccumulator, RecordItem, RecordingWriter};
 use ipc_types::messages::{Event, EventRecord, State, Telemetry, Torque, Truth, cycle_flags};
 use runtime::timing::CycleTiming;
@@ -78,7 +79,7 @@ impl Recorder {
             Keep::ForFigures => (scenario.cycles() / FIGURE_POINTS).max(1),
         };
         Recorder {
-            joiner: Joiner::new(dof, &scenario.controller.reference, lag),
+            joiner: Joiner::new(TruthModel::from_scenario(scenario), lag),
             timing: CycleTiming::new(),
             sink: Sink {
                 metrics: MetricsAccumulator::new(dof, scenario.run.duration_s),

@@ -33,7 +33,10 @@ use std::time::{Duration, Instant};
 /// 3: checksummed frames, the header's provenance, the record's commanded torque,
 /// state flags, controller id and stamps, the segment's end.
 /// 4: the segment's end no longer counts torques (the monitor does not receive them).
-pub const RECORDING_FORMAT_VERSION: u32 = 4;
+/// 5: the record's `qd`, `e1` and `nominal_acc` are the monitor's, from the plant's
+/// truth and the scenario; the telemetry's are kept as `claimed_qd`, `claimed_e1` and
+/// `claimed_nominal_acc`.
+pub const RECORDING_FORMAT_VERSION: u32 = 5;
 const MAGIC: &[u8; 8] = b"SMDOBREC";
 /// How long encoded items may wait on the caller's side before the writer gets them.
 const FLUSH_INTERVAL: Duration = Duration::from_millis(50);

@@ -4,7 +4,7 @@
 //! diverged run) are written as `null` and read back as NaN, so a summary of a failed
 //! run still round-trips.
 
-use crate::metrics::{Effort, Estimation, Metrics, Tracking};
+use crate::metrics::{ControllerClaims, Effort, Estimation, Metrics, Tracking};
 use ipc_types::messages::Process;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -40,6 +40,9 @@ pub struct Summary {
     pub tracking: Tracking,
     pub estimation: Estimation,
     pub effort: Effort,
+    /// The controller's telemetry against the truth (absent from older summaries).
+    #[serde(default)]
+    pub controller_claims: ControllerClaims,
     #[serde(with = "empty_if_none")]
     pub timing: Option<Timing>,
     pub recording: RecordingSummary,
@@ -207,6 +210,7 @@ impl Summary {
             tracking: metrics.tracking,
             estimation: metrics.estimation,
             effort: metrics.effort,
+            controller_claims: metrics.controller_claims,
             timing: None,
             recording: RecordingSummary::default(),
             processes: ProcessMap::new(),
@@ -216,11 +220,12 @@ impl Summary {
         }
     }
 
-    /// Copies the three metric groups into the summary.
+    /// Copies the metric groups into the summary.
     pub fn set_metrics(&mut self, m: Metrics) {
         self.tracking = m.tracking;
         self.estimation = m.estimation;
         self.effort = m.effort;
+        self.controller_claims = m.controller_claims;
     }
 
     /// The summary as pretty JSON with a trailing newline.
@@ -356,6 +361,13 @@ mod tests {
                 rms_u: vec![5.0, 6.0],
                 tv_u: vec![10.0, 20.0],
             },
+            controller_claims: ControllerClaims {
+                cycles: 40_000,
+                rms_e1_second_half: vec![1e-4, 2e-4],
+                rms_dtilde_second_half: vec![0.01, 0.02],
+                max_abs_e1_error: vec![0.0, 0.0],
+                max_abs_nominal_acc_error: vec![0.0, 0.0],
+            },
             timing,
             recording: RecordingSummary {
                 samples: 40_000,
@@ -402,6 +414,7 @@ mod tests {
                 "tracking",
                 "estimation",
                 "effort",
+                "controller_claims",
                 "timing",
                 "recording",
                 "processes"
@@ -413,6 +426,16 @@ mod tests {
         );
         assert_eq!(keys.get("estimation").names(), ["rms_dtilde_second_half"]);
         assert_eq!(keys.get("effort").names(), ["rms_u", "tv_u"]);
+        assert_eq!(
+            keys.get("controller_claims").names(),
+            [
+                "cycles",
+                "rms_e1_second_half",
+                "rms_dtilde_second_half",
+                "max_abs_e1_error",
+                "max_abs_nominal_acc_error"
+            ]
+        );
         assert_eq!(
             keys.get("timing").names(),
             [

@@ -449,7 +449,7 @@ pub fn lockstep_matching_in_process(
 /// through their JSON text, which serde_json writes shortest-roundtrip, so equal text
 /// means equal bits).
 pub fn bit_for_bit_numbers(summary: &serde_json::Value) -> String {
-    ["tracking", "estimation", "effort"]
+    ["tracking", "estimation", "effort", "controller_claims"]
         .iter()
         .map(|g| summary[g].to_string())
         .collect::<Vec<_>>()

@@ -14,6 +14,7 @@ fn lockstep_equals_in_process_bit_for_bit_for_both_paper_scenarios() {
             assert_eq!(lockstep["mode"], "lockstep");
             assert_eq!(lockstep["recording"]["samples"], lockstep["cycles"]);
             assert_eq!(lockstep["recording"]["lost"], 0);
+            assert_claims_are_the_truth(&lockstep, &format!("{name}/{controller}"));
             for p in ["plant", "controller", "monitor"] {
                 assert!(
                     lockstep["processes"][p].as_u64().is_some_and(|pid| pid > 0),
@@ -21,6 +22,25 @@ fn lockstep_equals_in_process_bit_for_bit_for_both_paper_scenarios() {
                 );
             }
             assert_nothing_left(&id);
+        }
+    }
+}
+
+/// An honest controller in lockstep on a paper scenario (nothing saturates, every torque
+/// acts as commanded): its telemetry's `e1` and `f0 + B0 u` are the monitor's figures
+/// from the truth bit for bit, so the paper's results do not depend on which is used.
+fn assert_claims_are_the_truth(s: &serde_json::Value, run: &str) {
+    let claims = &s["controller_claims"];
+    assert_eq!(claims["cycles"], s["cycles"], "{run}");
+    for joint in 0..s["dof"].as_u64().unwrap() as usize {
+        for key in ["max_abs_e1_error", "max_abs_nominal_acc_error"] {
+            assert_eq!(claims[key][joint].as_f64(), Some(0.0), "{run} {key}");
+        }
+        for (group, key) in [
+            ("tracking", "rms_e1_second_half"),
+            ("estimation", "rms_dtilde_second_half"),
+        ] {
+            assert_eq!(s[group][key][joint], claims[key][joint], "{run} {key}");
         }
     }
 }

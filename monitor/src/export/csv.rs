@@ -11,7 +11,7 @@ type Column = (
     fn(&CycleRecord) -> &crate::Joints,
 );
 
-const JOINT_COLUMNS: [Column; 10] = [
+const JOINT_COLUMNS: [Column; 14] = [
     ("q", "rad", |r| &r.q),
     ("dq", "rad/s", |r| &r.dq),
     ("qd", "rad", |r| &r.qd),
@@ -22,12 +22,17 @@ const JOINT_COLUMNS: [Column; 10] = [
     ("xhat", "rad/s", |r| &r.xhat),
     ("qdd_true", "rad/s^2", |r| &r.qdd_true),
     ("disturbance", "N m", |r| &r.disturbance),
+    ("nominal_acc", "rad/s^2", |r| &r.nominal_acc),
+    ("claimed_qd", "rad", |r| &r.claimed_qd),
+    ("claimed_e1", "rad", |r| &r.claimed_e1),
+    ("claimed_nominal_acc", "rad/s^2", |r| &r.claimed_nominal_acc),
 ];
 
 /// Writes `records` of `dof` joints as CSV: `cycle`, `t [s]`, `latency [ns]`, `flags`,
 /// `state_flags`, then per joint each of q, dq, qd, e1, u (applied), u_cmd
-/// (commanded), dhat, xhat, qdd_true, disturbance and dtilde as `NAME_JOINT [UNIT]`, then
-/// the cycle's stamps.
+/// (commanded), dhat, xhat, qdd_true, disturbance, nominal_acc, the telemetry's
+/// claimed_qd, claimed_e1 and claimed_nominal_acc, and dtilde as `NAME_JOINT [UNIT]`,
+/// then the cycle's stamps.
 pub fn write_csv(out: &mut impl Write, records: &[CycleRecord], dof: usize) -> io::Result<()> {
     let mut head = String::from("cycle,t [s],latency [ns],flags,state_flags");
     let names = JOINT_COLUMNS.iter().map(|c| (c.0, c.1));

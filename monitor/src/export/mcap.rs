@@ -1,7 +1,9 @@
 //! MCAP: one channel per stream of the run (`/hil/state`, `/hil/torque`,
 //! `/hil/telemetry`, `/hil/truth`, `/hil/events`), each message a JSON object described
 //! by a JSON Schema, logged at the cycle's run time in ns; the recording's header as the
-//! file's metadata.
+//! file's metadata. `/hil/telemetry` is the controller's telemetry as it was sent (its
+//! claims); `/hil/truth` has the plant's truth and the figures the monitor computed from
+//! it (`qd`, `e1`, `nominal_acc`, `dtilde`).
 
 use super::{joints, t_ns};
 use crate::recording::RecordingHeader;
@@ -58,7 +60,6 @@ const TELEMETRY: &[Field] = &[
     Field::Joints("dhat"),
     Field::Joints("xhat"),
     Field::Joints("nominal_acc"),
-    Field::Joints("dtilde"),
     Field::Int("controller_id"),
 ];
 const TRUTH: &[Field] = &[
@@ -68,6 +69,10 @@ const TRUTH: &[Field] = &[
     Field::Joints("qdd_true"),
     Field::Joints("disturbance"),
     Field::Joints("applied_u"),
+    Field::Joints("qd"),
+    Field::Joints("e1"),
+    Field::Joints("nominal_acc"),
+    Field::Joints("dtilde"),
     Field::Int("tick_ns"),
 ];
 const EVENT: &[Field] = &[
@@ -177,10 +182,11 @@ pub fn write_mcap<W: Write + Seek>(
                 ids[2],
                 seq,
                 t,
-                json!({"cycle": r.cycle, "t": r.t, "qd": joints(&r.qd, dof),
-                    "e1": joints(&r.e1, dof), "dhat": joints(&r.dhat, dof),
-                    "xhat": joints(&r.xhat, dof), "nominal_acc": joints(&r.nominal_acc, dof),
-                    "dtilde": joints(&r.dtilde(), dof), "controller_id": r.controller_id}),
+                json!({"cycle": r.cycle, "t": r.t, "qd": joints(&r.claimed_qd, dof),
+                    "e1": joints(&r.claimed_e1, dof), "dhat": joints(&r.dhat, dof),
+                    "xhat": joints(&r.xhat, dof),
+                    "nominal_acc": joints(&r.claimed_nominal_acc, dof),
+                    "controller_id": r.controller_id}),
             )?;
         }
         put(
@@ -190,7 +196,9 @@ pub fn write_mcap<W: Write + Seek>(
             t,
             json!({"cycle": r.cycle, "t": r.t, "flags": r.flags,
                 "qdd_true": joints(&r.qdd_true, dof), "disturbance": joints(&r.disturbance, dof),
-                "applied_u": joints(&r.u, dof), "tick_ns": s.tick_ns}),
+                "applied_u": joints(&r.u, dof), "qd": joints(&r.qd, dof),
+                "e1": joints(&r.e1, dof), "nominal_acc": joints(&r.nominal_acc, dof),
+                "dtilde": joints(&r.dtilde(), dof), "tick_ns": s.tick_ns}),
         )?;
     }
     for e in events {

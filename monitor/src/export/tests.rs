@@ -30,6 +30,8 @@ fn records(n: u64) -> Vec<CycleRecord> {
             r.u_cmd[..2].copy_from_slice(&[1.0 + k as f64, std::f64::consts::PI]);
             r.u = r.u_cmd;
             r.dhat[0] = 1e-17 * k as f64;
+            r.e1[0] = 0.5 + k as f64;
+            r.claimed_e1[0] = -0.25;
             r.latency_ns = 5_000 + k;
             if k == 7 {
                 r.flags |= NO_TELEMETRY;
@@ -74,6 +76,9 @@ fn csv_has_units_and_every_cycle_with_exact_values() {
         );
         let dhat1: f64 = row[col("dhat_1 [rad/s^2]")].parse().unwrap();
         assert_eq!(dhat1.to_bits(), r.dhat[0].to_bits());
+        let e1: f64 = row[col("e1_1 [rad]")].parse().unwrap();
+        let claimed: f64 = row[col("claimed_e1_1 [rad]")].parse().unwrap();
+        assert_eq!((e1, claimed), (r.e1[0], r.claimed_e1[0]));
     }
 }
 
@@ -116,4 +121,10 @@ fn mcap_reads_back_with_the_mcap_reader() {
     let torque = &per_topic["/hil/torque"][12];
     assert_eq!(torque["u_cmd"][1].as_f64().unwrap(), std::f64::consts::PI);
     assert_eq!(per_topic["/hil/events"][0]["kind"], "deadline_missed");
+    // The telemetry channel is the controller's claim, the truth channel the monitor's.
+    assert_eq!(
+        per_topic["/hil/telemetry"][3]["e1"][0].as_f64(),
+        Some(-0.25)
+    );
+    assert_eq!(per_topic["/hil/truth"][3]["e1"][0].as_f64(), Some(3.5));
 }
