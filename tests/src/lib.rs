@@ -9,7 +9,14 @@ use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
 /// Binaries of the workspace the tests drive.
-pub const BINARIES: [&str; 5] = ["hil", "plant", "controller", "monitor", "bench-peer"];
+pub const BINARIES: [&str; 6] = [
+    "hil",
+    "plant",
+    "controller",
+    "monitor",
+    "bench-peer",
+    "lying-controller",
+];
 
 /// The directory with the binaries of this build profile (`target/release` when the
 /// tests run with `--release`). `cargo test` builds the binaries of a package only for
