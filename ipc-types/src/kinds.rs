@@ -102,5 +102,30 @@ wire_enum!(
         PeerBridgeLost = 14 => "peer_bridge_lost",
         /// Bridge: the peer host's bridge is heard again (value = ns of silence).
         PeerBridgeRestored = 15 => "peer_bridge_restored",
+        /// Plant: torques claiming to answer a cycle whose state was not sent yet were
+        /// dropped, a contract violation (value = the furthest cycle claimed).
+        FutureTorque = 16 => "future_torque",
+        /// Plant: a torque whose stamps are impossible was rejected, a contract violation
+        /// (value = the [`StampFault`] found).
+        ImpossibleStamps = 17 => "impossible_stamps",
+    }
+);
+
+wire_enum!(
+    /// Why a torque's stamps are impossible (the value of an `impossible_stamps` event),
+    /// the first found in this order. A torque's stamps are ordered on the one clock of
+    /// the host: state sent <= state received (`received_ns`) <= torque sent
+    /// (`stamp_ns`) <= torque seen by the plant, and none of them is zero.
+    StampFault {
+        /// `received_ns` or `stamp_ns` is 0 (not set).
+        Zero = 1 => "zero",
+        /// The torque was sent before its state was.
+        SentBeforeStateSent = 2 => "sent_before_state_sent",
+        /// The controller received the state before the plant sent it.
+        ReceivedBeforeStateSent = 3 => "received_before_state_sent",
+        /// The controller received the state after it sent the torque.
+        ReceivedAfterSent = 4 => "received_after_sent",
+        /// The torque was sent after the plant saw it: in the future of the plant's clock.
+        SentAfterSeen = 5 => "sent_after_seen",
     }
 );

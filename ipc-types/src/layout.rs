@@ -6,7 +6,7 @@
 //! checked against the build it talks to instead of trusted; docs/CONTRACT.md explains
 //! what the numbers mean.
 
-use crate::kinds::{AnnounceKind, EventKind, Process};
+use crate::kinds::{AnnounceKind, EventKind, Process, StampFault};
 use crate::messages::{
     Announce, BATCH, CycleStamps, Event, State, Telemetry, TelemetryBatch, Torque, Truth,
     TruthBatch, cycle_flags, plant_flags, torque_flags,
@@ -273,6 +273,12 @@ pub fn contract() -> Contract {
             AnnounceKind::as_str,
         ),
         enumeration("EventKind", EventKind::ALL, |v| v as u32, EventKind::as_str),
+        enumeration(
+            "StampFault",
+            StampFault::ALL,
+            |v| v as u32,
+            StampFault::as_str,
+        ),
     ];
     // A new flag bit is added here too.
     let flags = vec![
@@ -286,7 +292,8 @@ pub fn contract() -> Contract {
             field: "Truth.flags",
             bits: bits!(cycle_flags::{
                 MISSED, STALE_REJECTED, NONFINITE_REJECTED, SATURATED, BRAKED,
-                MALFORMED_REJECTED, LATE_REJECTED, HOST_STALL,
+                MALFORMED_REJECTED, LATE_REJECTED, HOST_STALL, FUTURE_REJECTED,
+                STAMPS_REJECTED,
             }),
         },
         FlagSet {
@@ -453,6 +460,15 @@ mod tests {
         assert!(values("Process").contains(&("controller", Process::Controller as u64)));
         assert!(values("EventKind").contains(&("brake_engaged", EventKind::BrakeEngaged as u64)));
         assert!(values("AnnounceKind").contains(&("hello", AnnounceKind::Hello as u64)));
+        // The contract violations a binding may see in the plant's events and flags.
+        for (name, kind) in [
+            ("future_torque", EventKind::FutureTorque),
+            ("impossible_stamps", EventKind::ImpossibleStamps),
+        ] {
+            assert!(values("EventKind").contains(&(name, kind as u64)), "{name}");
+        }
+        assert_eq!(values("StampFault").len(), StampFault::ALL.len());
+        assert!(values("StampFault").contains(&("zero", StampFault::Zero as u64)));
         // The cycle flags are distinct single bits from bit 0 up.
         let cycle = &c
             .flags
@@ -466,6 +482,9 @@ mod tests {
             all |= b.value;
         }
         assert_eq!(all, (1 << cycle.len()) - 1);
+        for name in ["FUTURE_REJECTED", "STAMPS_REJECTED"] {
+            assert!(cycle.iter().any(|b| b.name == name), "{name}");
+        }
         // Every topic's payload is a listed type; every wake-up announces a topic.
         for t in &c.services.topics {
             assert!(

@@ -4,7 +4,7 @@
 //! nanoseconds taken when it was sent, and the number of joints used (`dof`).
 
 use crate::Joints;
-pub use crate::kinds::{AnnounceKind, EventKind, Process};
+pub use crate::kinds::{AnnounceKind, EventKind, Process, StampFault};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Measured joint state of cycle `seq`, what a real robot's encoders give (plant -> controller).
@@ -89,6 +89,33 @@ pub struct CycleStamps {
     pub torque_seen_ns: u64,
     /// The cycle's deadline (0 in lockstep, which has none).
     pub deadline_ns: u64,
+}
+
+impl CycleStamps {
+    /// Why the answer's stamps are impossible, if they are: every process reads the
+    /// same clock, so state sent <= received <= torque sent <= torque seen, and a
+    /// controller that set its stamps sets neither to 0.
+    pub fn answer_fault(&self) -> Option<StampFault> {
+        let (sent, received, torque, seen) = (
+            self.state_sent_ns,
+            self.state_received_ns,
+            self.torque_sent_ns,
+            self.torque_seen_ns,
+        );
+        if received == 0 || torque == 0 {
+            Some(StampFault::Zero)
+        } else if torque < sent {
+            Some(StampFault::SentBeforeStateSent)
+        } else if received < sent {
+            Some(StampFault::ReceivedBeforeStateSent)
+        } else if received > torque {
+            Some(StampFault::ReceivedAfterSent)
+        } else if torque > seen {
+            Some(StampFault::SentAfterSeen)
+        } else {
+            None
+        }
+    }
 }
 
 /// Controller telemetry answering state `seq` (controller -> monitor).
@@ -254,6 +281,10 @@ pub mod cycle_flags {
     pub const LATE_REJECTED: u32 = 1 << 6;
     /// A process noticed its clock jump (a host stall) during this cycle.
     pub const HOST_STALL: u32 = 1 << 7;
+    /// A torque claiming to answer a cycle not sent yet was received and dropped.
+    pub const FUTURE_REJECTED: u32 = 1 << 8;
+    /// The torque answering this cycle had impossible stamps and was rejected.
+    pub const STAMPS_REJECTED: u32 = 1 << 9;
 }
 
 impl Event {
@@ -285,6 +316,31 @@ pub struct EventRecord {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn answer_stamps_out_of_order_or_zero_are_faults() {
+        let stamps = |sent, received, torque, seen| CycleStamps {
+            state_sent_ns: sent,
+            state_received_ns: received,
+            torque_sent_ns: torque,
+            torque_seen_ns: seen,
+            ..Default::default()
+        };
+        assert_eq!(stamps(10, 20, 30, 40).answer_fault(), None);
+        // The in-process transport: no time passes between send and answer.
+        assert_eq!(stamps(10, 10, 10, 10).answer_fault(), None);
+        let cases = [
+            (stamps(10, 0, 30, 40), StampFault::Zero),
+            (stamps(10, 20, 0, 40), StampFault::Zero),
+            (stamps(10, 5, 8, 40), StampFault::SentBeforeStateSent),
+            (stamps(10, 5, 30, 40), StampFault::ReceivedBeforeStateSent),
+            (stamps(10, 35, 30, 40), StampFault::ReceivedAfterSent),
+            (stamps(10, 20, 50, 40), StampFault::SentAfterSeen),
+        ];
+        for (s, fault) in cases {
+            assert_eq!(s.answer_fault(), Some(fault), "{s:?}");
+        }
+    }
 
     /// A batch fills in order, says when it is full, and never reads past its end.
     #[test]

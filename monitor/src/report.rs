@@ -111,7 +111,7 @@ pub fn write_report(dir: &Path) -> Result<FromRecordings, ReportError> {
             events: &report.events,
             histogram: &LatencyHistogram::from_records(&report.records),
             title: &title(&report.summary),
-            realtime: report.summary.timing.is_some(),
+            realtime: report.summary.mode == "realtime",
         }
         .write(dir)?;
     }
@@ -126,13 +126,11 @@ pub fn title(s: &Summary) -> String {
     )
 }
 
-/// The timing group and the safe stop from the plant's own report (real time only).
+/// The timing group and the safe stop from the plant's own report, in every mode.
 pub fn apply_plant(summary: &mut Summary, plant: Option<PlantTiming>) {
     summary.safe_stop_at_end = plant.as_ref().and_then(PlantTiming::safe_stop);
-    if summary.mode == "realtime"
-        && let Some(p) = plant
-    {
-        summary.timing = Some(Timing::from_counters(&p.counters));
+    if let Some(p) = plant {
+        summary.timing = Some(Timing::from_plant(&p));
     }
 }
 

@@ -57,8 +57,9 @@ pub struct Summary {
     pub network: Option<runtime::two_host::NetworkShare>,
 }
 
-/// `"timing"` group: what the plant's deadline saw. Absent (`"timing": {}`) for a run
-/// without a clock: lockstep and in-process runs.
+/// `"timing"` group: the plant's counters of the run, in every mode (in lockstep, with
+/// no deadline, nothing misses, but torques still saturate or break the contract).
+/// Empty (`"timing": {}`) only when the plant left no account.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
     /// Percentiles of the on-time latencies; null when no torque was on time.
@@ -81,6 +82,16 @@ pub struct Timing {
     pub safe_stop: bool,
     /// The brake was still engaged when the run ended.
     pub braked_at_end: bool,
+    /// Torques claiming to answer a cycle not sent yet, dropped (a contract violation).
+    #[serde(default)]
+    pub future_torques: u64,
+    /// Torques rejected because their stamps were impossible (a contract violation).
+    #[serde(default)]
+    pub impossible_stamp_torques: u64,
+    /// Cycles per second of wall-clock time, as the plant measured its loop; omitted
+    /// when the timing was rebuilt without the plant's account.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycles_per_s: Option<f64>,
 }
 
 impl Timing {
@@ -98,6 +109,17 @@ impl Timing {
             saturated_cycles: c.saturated_cycles,
             safe_stop: c.safe_stop,
             braked_at_end: c.braked_at_end,
+            future_torques: c.future_torques,
+            impossible_stamp_torques: c.impossible_stamp_torques,
+            cycles_per_s: None,
+        }
+    }
+
+    /// The timing group from the plant's own account of its run.
+    pub fn from_plant(p: &runtime::reports::PlantTiming) -> Timing {
+        Timing {
+            cycles_per_s: p.cycles_per_s,
+            ..Timing::from_counters(&p.counters)
         }
     }
 }
@@ -381,8 +403,68 @@ mod tests {
                 p9999: 20.0,
                 max: 40.0,
             }),
+            cycles_per_s: Some(250_000.0),
             ..Default::default()
         })
+    }
+
+    /// The plant's account of a lockstep run of 3 cycles in 2 ms, two of them saturated,
+    /// one torque with impossible stamps and one answering a future cycle.
+    fn lockstep_plant() -> runtime::reports::PlantTiming {
+        let mut t = runtime::timing::CycleTiming::new();
+        for _ in 0..3 {
+            t.on_time(1_000);
+        }
+        t.saturated();
+        t.saturated();
+        t.impossible_stamps();
+        t.future(1);
+        runtime::reports::PlantTiming {
+            mode: runtime::cli::Mode::Lockstep,
+            cycles: 3,
+            overruns: 0,
+            late_ticks: 0,
+            cpu_share: 0.5,
+            wall_s: 0.002,
+            cycles_per_s: Some(1500.0),
+            counters: t.counters(),
+            latency_curve_us: Vec::new(),
+            round_trip_curve_us: Vec::new(),
+            realtime: Default::default(),
+            stopped: None,
+            events: Vec::new(),
+            wake_ups: Default::default(),
+        }
+    }
+
+    #[test]
+    fn a_lockstep_summary_carries_the_plants_counters_and_its_rate() {
+        let mut s = sample(None);
+        crate::report::apply_plant(&mut s, Some(lockstep_plant()));
+        let t = s
+            .timing
+            .as_ref()
+            .expect("a lockstep run has its timing group");
+        assert_eq!(t.saturated_cycles, 2);
+        assert_eq!((t.impossible_stamp_torques, t.future_torques), (1, 1));
+        assert_eq!(t.cycles_per_s, Some(1500.0));
+        let back: Summary = serde_json::from_str(&s.to_json_string()).unwrap();
+        assert_eq!(back.timing, s.timing);
+    }
+
+    #[test]
+    fn a_timing_group_without_the_new_fields_still_reads() {
+        let mut text = sample(full_timing()).to_json_string();
+        for key in ["future_torques", "impossible_stamp_torques", "cycles_per_s"] {
+            let at = text.find(&format!("\"{key}\"")).expect(key);
+            let end = at + text[at..].find('\n').unwrap();
+            text.replace_range(at..=end, "");
+        }
+        // The last field left ends the object: drop its comma.
+        let text = text.replace("\"braked_at_end\": false,", "\"braked_at_end\": false");
+        let back: Summary = serde_json::from_str(&text).unwrap();
+        let t = back.timing.unwrap();
+        assert_eq!((t.future_torques, t.cycles_per_s), (0, None));
     }
 
     #[test]
@@ -426,7 +508,10 @@ mod tests {
                 "malformed_torques",
                 "saturated_cycles",
                 "safe_stop",
-                "braked_at_end"
+                "braked_at_end",
+                "future_torques",
+                "impossible_stamp_torques",
+                "cycles_per_s"
             ]
         );
         assert_eq!(

@@ -80,8 +80,11 @@ pub struct Miss<'a> {
     pub deadline_ns: u64,
     /// The answer that arrived too late (sent after the deadline), if any.
     pub late: Option<&'a Answer>,
-    /// An answer came but was unusable (non-finite, malformed).
+    /// An answer came but was unusable (non-finite, malformed, impossible stamps).
     pub rejected: bool,
+    /// The controller broke the contract: the answer's stamps were impossible, or it
+    /// answered a cycle not sent yet instead of this one.
+    pub violated: bool,
     /// A host stall was seen around the cycle.
     pub stalled: bool,
     /// The plant itself was late at the tick.
@@ -99,6 +102,11 @@ impl MissExplainer {
         causes.plant_late_at_tick += u64::from(miss.plant_late);
         let stalled = miss.stalled || miss.late.is_some_and(answer_stalled);
         causes.with_host_stall += u64::from(stalled);
+        if miss.violated {
+            // Nothing to wait for: the controller did answer, against the contract.
+            causes.contract_violated += 1;
+            return;
+        }
         match miss.late {
             Some(answer) if !miss.rejected => {
                 *cause_of(answer, miss.sent_ns, miss.deadline_ns).count(causes) += 1
@@ -124,10 +132,13 @@ impl MissExplainer {
     /// miss of its own cycle by its stamps, and every earlier silent miss whose deadline
     /// passed before the controller took this state, as the controller waking late.
     pub fn answered(&mut self, causes: &mut MissCauses, answer: &Answer) {
-        if self.waiting == 0 {
+        let t = &answer.torque;
+        // Stamps out of order explain nothing (their own cycle's check is the node's).
+        let ordered =
+            t.received_ns != 0 && t.received_ns <= t.stamp_ns && t.stamp_ns <= answer.seen_ns;
+        if self.waiting == 0 || !ordered {
             return;
         }
-        let t = &answer.torque;
         for slot in &mut self.pending {
             let Some(silent) = *slot else { continue };
             let cause = if silent.k == t.answers {
@@ -259,6 +270,27 @@ mod tests {
         );
         e.answered(&mut c, &answer(21, 8_000_000, 8_010_000, 0));
         assert_eq!((c.controller_silent, c.controller_woke_late), (1, 2));
+    }
+
+    #[test]
+    fn a_contract_violation_is_its_own_cause_and_is_not_waited_for() {
+        let (mut e, mut c) = (MissExplainer::default(), MissCauses::default());
+        let impossible = answer(3, 5, 2, 0);
+        e.miss(
+            &mut c,
+            Miss {
+                k: 3,
+                late: Some(&impossible),
+                rejected: true,
+                violated: true,
+                ..window()
+            },
+        );
+        assert_eq!((c.contract_violated, c.controller_silent), (1, 0));
+        // Its stamps, out of order, explain nothing later either.
+        e.miss(&mut c, Miss { k: 4, ..window() });
+        e.answered(&mut c, &answer(4, 2_000_000, 1_500_000, 0));
+        assert_eq!((c.controller_silent, c.classified()), (1, 0));
     }
 
     #[test]

@@ -1,10 +1,10 @@
 //! The plant's side of one control cycle, whatever schedule drives it and whatever
 //! carries the messages: the state it publishes at the tick; then, once the answer is
-//! in (or its deadline passed), the judgement of the torque (on time by its own send
-//! stamp, answering this cycle, the right joint count, finite), the fault policy's
-//! decision, what acts over the period and from when, the integration of the period in
-//! two parts split at the decision's instant, the ground truth and the events. This file
-//! is the only place that decides a cycle.
+//! in (or its deadline passed), the judgement of the torque (stamps possible, on time
+//! by its own send stamp, answering this cycle, the right joint count, finite), the
+//! count of torques that answered another cycle (stale, or not sent yet), the fault policy's
+//! decision, what acts over the period and from when (integrated by [`period`]), the
+//! ground truth and the events. This file is the only place that decides a cycle.
 //!
 //! Every decision acts at its own instant inside the period, like a real robot's:
 //! - an accepted torque from its send instant (the previous torque acts until then);
@@ -22,6 +22,7 @@ use crate::{Joints, MAX_DOF, Plant};
 use ipc_types::messages::{
     CycleStamps, Event, EventKind, EventRecord, Process, State, Truth, cycle_flags, plant_flags,
 };
+use period::{integrate, plan};
 use runtime::cli::Mode;
 use runtime::node::{Answer, Closed, CycleInput, PlantCycle};
 use runtime::realtime::RealtimeReport;
@@ -29,8 +30,8 @@ use runtime::reports::PlantTiming;
 use runtime::timing::CycleTiming;
 use scenario::Scenario;
 
-/// Most events one cycle can raise (stale, late, rejected, controller changed, miss or
-/// recovery, brake or re-arm, divergence).
+/// Most events one cycle can raise (stale, future, impossible stamps or rejected,
+/// controller changed, miss or recovery, brake or re-arm, divergence).
 const MAX_CYCLE_EVENTS: usize = 8;
 
 /// The robot and its safety policy, one cycle at a time.
@@ -139,11 +140,24 @@ impl<P: FaultPolicy> PlantNode<P> {
         }
     }
 
-    /// The answer if it is on time and a usable torque; a late or rejected one is
-    /// counted and flagged.
+    /// The answer if its stamps are possible, it is on time and a usable torque; any
+    /// other is counted and flagged. Stamps come first: the on-time rule reads them.
     fn judge(&mut self, input: &CycleInput, t: f64, flags: &mut u32) -> Option<Answer> {
         let answer = input.answer?;
         let torque = answer.torque;
+        if let Some(fault) = stamps(input).answer_fault() {
+            // A contract violation: rejected, as a real robot would, so it holds and
+            // counts toward the brake; its latency is no measurement.
+            *flags |= cycle_flags::STAMPS_REJECTED;
+            self.timing.impossible_stamps();
+            self.raise(
+                EventKind::ImpossibleStamps,
+                input.k,
+                t,
+                u64::from(fault as u32),
+            );
+            return None;
+        }
         if input.deadline_ns.is_some_and(|d| torque.stamp_ns > d) {
             // Sent after the deadline, however soon the plant noticed it.
             *flags |= cycle_flags::LATE_REJECTED;
@@ -195,6 +209,7 @@ impl<P: FaultPolicy> PlantNode<P> {
             late_ticks: self.late_ticks,
             cpu_share,
             wall_s,
+            cycles_per_s: (wall_s > 0.0).then(|| self.cycles_run as f64 / wall_s),
             counters: self.timing.counters(),
             latency_curve_us: self.timing.percentile_curve(),
             round_trip_curve_us: self.timing.round_trip_curve(),
@@ -254,14 +269,20 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
         let sent = self.state(k, input.sent_ns);
         let t = self.time_of(k);
         let mut flags = 0u32;
-        let stale = input.stale.count;
+        let stale = input.unmatched.stale.count;
         if stale > 0 {
             flags |= cycle_flags::STALE_REJECTED;
             self.timing.stale(u64::from(stale));
             self.raise(EventKind::StaleTorque, k, t, u64::from(stale));
         }
-        if let Some(late) = &input.stale.newest {
+        if let Some(late) = &input.unmatched.stale.newest {
             self.explainer.answered(self.timing.causes_mut(), late);
+        }
+        let future = input.unmatched.future;
+        if future.count > 0 {
+            flags |= cycle_flags::FUTURE_REJECTED;
+            self.timing.future(u64::from(future.count));
+            self.raise(EventKind::FutureTorque, k, t, future.furthest);
         }
         let plant_late = input.deadline_ns.is_some()
             && late_at_tick(input.tick_ns, input.sent_ns, self.period_ns);
@@ -284,24 +305,26 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
             }
             None => Arrival::Missed,
         };
-        // Judged by the torque's own send stamp, on the clock of every stamp.
-        let latency_ns = accepted.map_or(0, |a| a.torque.stamp_ns.saturating_sub(input.sent_ns));
+        // Judged by the torque's own send stamp, on the clock of every stamp; never
+        // negative: `judge` rejected any torque sent before its state.
+        let latency_ns = accepted.map_or(0, |a| a.torque.stamp_ns - input.sent_ns);
 
-        let rejected =
-            flags & (cycle_flags::NONFINITE_REJECTED | cycle_flags::MALFORMED_REJECTED) != 0;
+        let rejected = flags
+            & (cycle_flags::NONFINITE_REJECTED
+                | cycle_flags::MALFORMED_REJECTED
+                | cycle_flags::STAMPS_REJECTED)
+            != 0;
+        // The miss, if any, is the controller's breach of the contract rather than its
+        // silence or slowness.
+        let violated = flags & cycle_flags::STAMPS_REJECTED != 0
+            || (input.answer.is_none() && future.count > 0);
         let misses_before = self.timing.current_miss_run();
         let decision = self.policy.decide(arrival);
         match arrival {
             Arrival::OnTime { .. } => {
                 self.timing.on_time(latency_ns);
-                if let Some(a) = accepted {
-                    let t = &a.torque;
-                    self.timing.round_trip_with_hops(
-                        input.sent_ns,
-                        t.received_ns,
-                        t.stamp_ns,
-                        a.seen_ns,
-                    );
+                if accepted.is_some() {
+                    self.timing.round_trip_with_hops(&stamps(input));
                 }
                 if misses_before > 0 {
                     self.raise(EventKind::DeadlineRecovered, k, t, misses_before);
@@ -320,6 +343,7 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
                         deadline_ns: deadline,
                         late: input.answer.as_ref(),
                         rejected,
+                        violated,
                         stalled,
                         plant_late,
                     };
@@ -424,112 +448,6 @@ fn stamps(input: &CycleInput) -> CycleStamps {
     }
 }
 
-/// What holds the joints over part of a period.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Phase {
-    /// This (saturated) actuator torque acts.
-    Torque(Joints),
-    /// The brake locks the joints.
-    Locked,
-}
-
-impl Phase {
-    fn torque(self) -> Joints {
-        match self {
-            Phase::Torque(u) => u,
-            Phase::Locked => [0.0; MAX_DOF],
-        }
-    }
-}
-
-/// How a period is spent: `before` from its start to `at_s`, `after` from there to its end.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Period {
-    at_s: f64,
-    before: Phase,
-    after: Phase,
-    /// The accepted torque was clipped at the actuator limit.
-    saturated: bool,
-}
-
-impl Period {
-    /// The torque this cycle stands for: what acts after the decision, or before it when
-    /// the decision comes at the very end (a brake at the deadline of the next tick).
-    fn acting(&self) -> Joints {
-        if self.at_s > 0.0 && self.after == Phase::Locked && self.before != Phase::Locked {
-            self.before.torque()
-        } else {
-            self.after.torque()
-        }
-    }
-}
-
-/// The period a decision gives: `accepted` is the torque that arrived (for `Apply` and
-/// `Rearm`), acting from `at_s`; `previous` the torque acting so far.
-fn plan(
-    plant: &Plant,
-    decision: Decision,
-    accepted: Option<Joints>,
-    at_s: f64,
-    previous: &Joints,
-) -> Period {
-    let at_s = at_s.clamp(0.0, plant.period());
-    let whole = |phase| Period {
-        at_s: 0.0,
-        before: phase,
-        after: phase,
-        saturated: false,
-    };
-    match (decision, accepted) {
-        (Decision::Apply | Decision::Rearm, Some(u)) => {
-            let (torque, saturated) = plant.saturate(&u);
-            Period {
-                at_s,
-                before: if decision == Decision::Rearm {
-                    Phase::Locked
-                } else {
-                    Phase::Torque(*previous)
-                },
-                after: Phase::Torque(torque),
-                saturated,
-            }
-        }
-        (Decision::Hold, _) => whole(Phase::Torque(*previous)),
-        (Decision::EngageBrake, _) => Period {
-            at_s,
-            before: Phase::Torque(*previous),
-            after: Phase::Locked,
-            saturated: false,
-        },
-        // StayBraked, or a torque decision without a torque (a policy bug): nothing acts.
-        _ => whole(Phase::Locked),
-    }
-}
-
-/// Integrates the period starting at `t`; the brake engages or releases at `at_s`.
-fn integrate(plant: &mut Plant, t: f64, period: &Period) {
-    let length = plant.period();
-    let run = |plant: &mut Plant, from: f64, dt: f64, phase: Phase| {
-        if let Phase::Torque(u) = phase {
-            plant.advance(from, dt, &u, plant.substeps_for(dt));
-        }
-    };
-    if period.at_s > 0.0 {
-        run(plant, t, period.at_s, period.before);
-    }
-    match (period.after, plant.braked()) {
-        (Phase::Locked, false) => plant.engage_brake(),
-        (Phase::Torque(_), true) => plant.release_brake(),
-        _ => {}
-    }
-    let rest = length - period.at_s;
-    match period.after {
-        // A whole period keeps the scenario's substeps exactly (the lockstep path).
-        Phase::Torque(u) if period.at_s == 0.0 => plant.step_period(t, &u),
-        phase if rest > 0.0 => run(plant, t + period.at_s, rest, phase),
-        _ => {}
-    }
-}
-
+mod period;
 #[cfg(test)]
 mod tests;

@@ -29,7 +29,16 @@ fn hil_contract_json_is_the_contract_of_the_types() {
     // The table form names the same fields.
     let table = hil(&["contract"], SHORT);
     assert_success(&table, "hil contract");
-    assert!(text(&table.stdout).contains("40  u                    [f64; 7]"));
+    let table = text(&table.stdout);
+    assert!(table.contains("40  u                    [f64; 7]"));
+    // And the enums and flags, the contract violations among them.
+    for line in [
+        "    17  impossible_stamps",
+        "    16  future_torque",
+        "  0x200  STAMPS_REJECTED",
+    ] {
+        assert!(table.contains(line), "`{line}` not in:\n{table}");
+    }
 }
 
 fn refused(args: &[&str], needle: &str) {

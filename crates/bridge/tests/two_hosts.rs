@@ -148,6 +148,8 @@ fn lockstep_across_the_bridge_equals_the_single_host_run_bit_for_bit() {
         assert_eq!(sa[group], sb[group], "{group}");
     }
     assert_eq!(sb["recording"]["lost"], 0);
+    // Every torque crossed with its stamps ordered on the plant's clock.
+    assert_honest(&sb);
     // The controller's side carried every cycle, and nothing is left on either side.
     let bridge = read_json(&controller.path().join("bridge_controller.json"));
     assert_eq!(bridge["sent"]["torque"], 10_000);
@@ -175,6 +177,14 @@ fn classify(records: &[CycleRecord]) -> (u64, u64, u64) {
         }
     }
     (missing, late, stale)
+}
+
+/// No torque broke the contract: the bridge puts a torque's stamps on the plant's
+/// clock, so the plant's stamp checks hold across hosts.
+fn assert_honest(summary: &Value) {
+    let t = &summary["timing"];
+    assert_eq!(t["impossible_stamp_torques"], 0, "{t}");
+    assert_eq!(t["future_torques"], 0, "{t}");
 }
 
 fn timing(summary: &Value) -> (u64, f64, f64) {
@@ -226,6 +236,7 @@ fn real_time_at_1_khz_over_the_veth_for_20_s() {
         "network {net_p50} us, loop {p50} us"
     );
     assert!(summary.get("safe_stop_at_end").is_none(), "{summary}");
+    assert_honest(&summary);
     hosts.assert_nothing_left();
 }
 
@@ -338,6 +349,8 @@ fn added_delay_raises_the_latency_and_counts_in_the_network_share() {
         network["p99"].as_f64().unwrap(),
     );
     assert!(n99 - n50 > 200.0, "network share {network}");
+    // The held frames' stamps still land in order on the plant's clock.
+    assert_honest(&summary);
     assert_eq!(row["detection_required"], false);
     hosts.assert_nothing_left();
 }

@@ -442,6 +442,12 @@ impl Experiment {
         let run = inprocess::run_with(scenario, &self.controller, Keep::ForFigures, latency)?;
         let mut summary = Summary::new(scenario, &self.controller, "offline", run.metrics);
         summary.recording.samples = run.cycles;
+        // One thread: the answer carries its state's stamp, so there is no latency to
+        // report, only the plant's counters and the loop's rate.
+        summary.timing = Some(monitor::Timing {
+            latency_us: None,
+            ..monitor::Timing::from_plant(&run.plant)
+        });
         summary.safe_stop_at_end = run.plant.safe_stop();
         summary.write_json(out.join("summary.json"))?;
         let title = format!("{} / {} (offline)", scenario.name, self.controller);
@@ -519,7 +525,7 @@ fn summary_from_plant(scenario: &Scenario, controller: &str, mode: Mode, out: &P
         monitor::MetricsAccumulator::new(scenario.dof(), scenario.run.duration_s).finish();
     let mut summary = Summary::new(scenario, controller, mode.as_str(), metrics);
     summary.cycles = plant.cycles;
-    summary.timing = Some(monitor::Timing::from_counters(&plant.counters));
+    summary.timing = Some(monitor::Timing::from_plant(&plant));
     summary.safe_stop_at_end = plant.safe_stop();
     summary.write_json(out.join("summary.json"))?;
     Ok(())

@@ -1,6 +1,7 @@
 //! The node runtime: everything a process of a run needs around its node's logic.
 //!
-//! - [`node`]: what a node is to the runtime (the plant's cycle, the controller's answer).
+//! - [`node`]: what a node is to the runtime (the plant's cycle, the controller's answer);
+//!   [`answer_match`]: which received torque answers the cycle the plant waits for.
 //! - [`schedule`]: who runs the loop and when: lockstep, clocked real time, and the
 //!   controller's serving loop; each written once, generic over the transport.
 //! - [`transport`]: how a cycle's messages travel: iceoryx2 (between processes or
@@ -28,6 +29,7 @@ macro_rules! say {
     }};
 }
 
+pub mod answer_match;
 pub mod cli;
 pub mod clock;
 pub mod delay;

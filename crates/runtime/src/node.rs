@@ -5,6 +5,7 @@
 //! `controller::ControllerNode`; a user's simulator or controller implements the same
 //! trait and runs under the same schedules, deadlines and faults.
 
+pub use crate::answer_match::Unmatched;
 use ipc_types::messages::{Event, State, Telemetry, Torque, Truth};
 
 /// A torque as the plant's port delivered it: the message and when the plant saw it
@@ -27,8 +28,9 @@ pub struct CycleInput {
     pub deadline_ns: Option<u64>,
     /// The torque answering `k` that arrived in time, if any (the node still checks it).
     pub answer: Option<Answer>,
-    /// Torques answering earlier states, drained and dropped while waiting.
-    pub stale: Stale,
+    /// Torques that did not answer `k` (earlier or future cycles), drained and dropped
+    /// while waiting.
+    pub unmatched: Unmatched,
     /// The longest stall the plant noticed while waiting for the answer (ns; 0: none).
     pub plant_stall_ns: u64,
 }

@@ -23,6 +23,10 @@ pub struct PlantTiming {
     /// Plant CPU time over the loop's wall time.
     pub cpu_share: f64,
     pub wall_s: f64,
+    /// Cycles over the loop's wall time: in lockstep the loop's speed, in real time
+    /// about the rate.
+    #[serde(default)]
+    pub cycles_per_s: Option<f64>,
     pub counters: TimingCounters,
     /// (percentile, us) pairs of the latency distribution.
     pub latency_curve_us: Vec<(f64, f64)>,
@@ -78,6 +82,8 @@ impl PlantTiming {
                     (c.nonfinite_torques, "non-finite"),
                     (c.malformed_torques, "malformed"),
                     (c.late_torques, "late"),
+                    (c.impossible_stamp_torques, "impossible-stamp"),
+                    (c.future_torques, "future-cycle"),
                 ]
                 .iter()
                 .filter(|(n, _)| *n > 0)

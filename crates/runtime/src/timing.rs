@@ -3,6 +3,7 @@
 //! so it survives a dead monitor); the monitor rebuilds one from the truth stream.
 
 use hdrhistogram::Histogram;
+use ipc_types::messages::CycleStamps;
 use serde::{Deserialize, Serialize};
 
 /// Latency percentiles in microseconds.
@@ -15,7 +16,7 @@ pub struct LatencyUs {
     pub max: f64,
 }
 
-/// Why cycles missed their deadline. The first four partition the misses (judged from
+/// Why cycles missed their deadline. The first five partition the misses (judged from
 /// the cycle's stamps); the last two count misses that also had that circumstance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct MissCauses {
@@ -29,6 +30,10 @@ pub struct MissCauses {
     /// No answer at all (the controller was stopped, killed, or stalled throughout), or
     /// the answer was rejected as malformed or non-finite.
     pub controller_silent: u64,
+    /// The answer broke the contract: its stamps were impossible, or the controller
+    /// answered a cycle not sent yet instead (docs/CONTRACT.md).
+    #[serde(default)]
+    pub contract_violated: u64,
     /// Of all misses: those of cycles the plant itself was late at the tick.
     pub plant_late_at_tick: u64,
     /// Of all misses: those around which a process noticed its clock jump (a host stall).
@@ -49,6 +54,7 @@ impl MissCauses {
             ("controller computed late", self.controller_computed_late),
             ("torque seen late", self.torque_seen_late),
             ("controller silent", self.controller_silent),
+            ("contract violated", self.contract_violated),
             ("plant late at the tick", self.plant_late_at_tick),
             ("with a host stall", self.with_host_stall),
         ]
@@ -76,6 +82,12 @@ pub struct TimingCounters {
     pub malformed_torques: u64,
     /// Torques answering their cycle but sent after its deadline.
     pub late_torques: u64,
+    /// Torques claiming to answer a cycle whose state was not sent yet (dropped).
+    #[serde(default)]
+    pub future_torques: u64,
+    /// Torques answering their cycle with impossible stamps (rejected).
+    #[serde(default)]
+    pub impossible_stamp_torques: u64,
     pub saturated_cycles: u64,
     /// The brake engaged at some point of the run.
     pub safe_stop: bool,
@@ -146,19 +158,24 @@ impl CycleTiming {
         self.round_trips.saturating_record(ns.max(1));
     }
 
-    /// [`CycleTiming::round_trip`] from the cycle's stamps (ns), with its hops: state
-    /// sent, received by the controller, torque sent, torque seen.
-    pub fn round_trip_with_hops(&mut self, sent: u64, received: u64, torque_sent: u64, seen: u64) {
-        self.round_trip(seen.saturating_sub(sent));
-        // The controller's stamps come from its own reading of the same clock.
+    /// [`CycleTiming::round_trip`] from the cycle's stamps, with its hops: state sent ->
+    /// received by the controller -> torque sent -> torque seen. Only ordered stamps
+    /// are taken ([`CycleStamps::answer_fault`]): one out of order would record a hop
+    /// of nearly `u64::MAX`, or of 0, as if it were measured. Whether they were taken.
+    pub fn round_trip_with_hops(&mut self, s: &CycleStamps) -> bool {
+        if s.answer_fault().is_some() {
+            return false;
+        }
+        self.round_trip(s.torque_seen_ns - s.state_sent_ns);
         let parts = [
-            received.saturating_sub(sent),
-            torque_sent.saturating_sub(received),
-            seen.saturating_sub(torque_sent),
+            s.state_received_ns - s.state_sent_ns,
+            s.torque_sent_ns - s.state_received_ns,
+            s.torque_seen_ns - s.torque_sent_ns,
         ];
         for (h, ns) in self.hops.iter_mut().zip(parts) {
             h.saturating_record(ns.max(1));
         }
+        true
     }
 
     /// A cycle with no valid torque before its deadline.
@@ -188,6 +205,12 @@ impl CycleTiming {
     }
     pub fn late(&mut self) {
         self.counters.late_torques += 1;
+    }
+    pub fn future(&mut self, n: u64) {
+        self.counters.future_torques += n;
+    }
+    pub fn impossible_stamps(&mut self) {
+        self.counters.impossible_stamp_torques += 1;
     }
     pub fn saturated(&mut self) {
         self.counters.saturated_cycles += 1;
@@ -296,7 +319,7 @@ mod tests {
     fn a_round_trip_is_split_into_its_hops() {
         let mut t = CycleTiming::new();
         // 2 us to the controller, 1 us to answer, 3 us back.
-        t.round_trip_with_hops(10_000, 12_000, 13_000, 16_000);
+        assert!(t.round_trip_with_hops(&stamps(10_000, 12_000, 13_000, 16_000)));
         let c = t.counters();
         let near = |v: f64, want: f64| (v - want).abs() < 0.01 * want;
         assert!(near(c.round_trip_us.unwrap().p50, 6.0));
@@ -304,5 +327,48 @@ mod tests {
         assert!(near(hops.state_hop.p50, 2.0), "{hops:?}");
         assert!(near(hops.answer.p50, 1.0), "{hops:?}");
         assert!(near(hops.torque_hop.p50, 3.0), "{hops:?}");
+    }
+
+    fn stamps(sent: u64, received: u64, torque_sent: u64, seen: u64) -> CycleStamps {
+        CycleStamps {
+            state_sent_ns: sent,
+            state_received_ns: received,
+            torque_sent_ns: torque_sent,
+            torque_seen_ns: seen,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn stamps_out_of_order_never_reach_a_hop_histogram() {
+        let mut t = CycleTiming::new();
+        for k in 0..100 {
+            let sent = 1_000_000 * (k + 1);
+            assert!(t.round_trip_with_hops(&stamps(
+                sent,
+                sent + 2_000,
+                sent + 3_000,
+                sent + 6_000
+            )));
+        }
+        // Not received (0: its answer hop would fill the histogram's 10 s top bucket),
+        // received after the torque was sent, sent in the plant's future: none is taken.
+        let sent = 500_000_000;
+        for bad in [
+            stamps(sent, 0, sent + 3_000, sent + 6_000),
+            stamps(sent, sent + 5_000, sent + 3_000, sent + 6_000),
+            stamps(sent, sent + 2_000, sent + 9_000, sent + 6_000),
+        ] {
+            assert!(!t.round_trip_with_hops(&bad), "{bad:?}");
+        }
+        let hops = t.counters().hops_us.unwrap();
+        for (name, hop, want) in [
+            ("state", hops.state_hop, 2.0),
+            ("answer", hops.answer, 1.0),
+            ("torque", hops.torque_hop, 3.0),
+        ] {
+            assert!((hop.max - want).abs() < 0.01 * want, "{name} hop {hop:?}");
+        }
+        assert!((t.counters().round_trip_us.unwrap().max - 6.0).abs() < 0.06);
     }
 }

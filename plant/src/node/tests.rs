@@ -1,5 +1,6 @@
 use super::*;
-use ipc_types::messages::Torque;
+use ipc_types::messages::{StampFault, Torque};
+use period::{Period, Phase};
 use runtime::node::Answer;
 
 const PERIOD_NS: u64 = 1_000_000;
@@ -42,7 +43,7 @@ fn clocked_at(k: u64, answer: Option<(u64, u64)>, u: f64) -> CycleInput {
             torque: torque(k, u, tick + sent),
             seen_ns: tick + seen,
         }),
-        stale: Default::default(),
+        unmatched: Default::default(),
         plant_stall_ns: 0,
     }
 }
@@ -61,7 +62,7 @@ fn lockstep(k: u64, u: f64) -> CycleInput {
             torque: torque(k, u, 123),
             seen_ns: 456 + k,
         }),
-        stale: Default::default(),
+        unmatched: Default::default(),
         plant_stall_ns: 0,
     }
 }
@@ -346,8 +347,9 @@ fn misses_are_explained_by_the_stamps_of_their_answers() {
     let mut three = clocked(3, Some(10_000));
     let mut late = three.answer.unwrap();
     late.torque.answers = 2;
+    late.torque.received_ns = 2 * PERIOD_NS + 400_000;
     late.torque.stamp_ns = 2 * PERIOD_NS + 500_000;
-    three.stale.drop_one(late);
+    three.unmatched.stale.drop_one(late);
     let closed = node.finish(&three);
     assert_eq!(closed.truth.flags, cycle_flags::STALE_REJECTED);
     let c = node.timing().counters().misses_by_cause;
@@ -371,4 +373,164 @@ impl Received for CycleInput {
         a.torque.received_ns = self.sent_ns + ns;
         self
     }
+}
+
+/// Cycle 1 of a clocked run, answered by a torque with these stamps (ns from the
+/// state's send, negative before it): received, sent, seen.
+fn with_stamps(received: i64, sent: i64, seen: i64) -> CycleInput {
+    let mut input = clocked(1, Some(0));
+    let at = |offset: i64| input.sent_ns.checked_add_signed(offset).unwrap();
+    let (received, sent, seen) = (at(received), at(sent), at(seen));
+    let a = input.answer.as_mut().unwrap();
+    (a.torque.received_ns, a.torque.stamp_ns, a.seen_ns) = (received, sent, seen);
+    input
+}
+
+#[test]
+fn a_torque_with_impossible_stamps_is_rejected_as_a_miss_and_counted() {
+    let cases = [
+        // Sent (and received) before the state was sent.
+        ((-5_000, -5_000, 20_000), StampFault::SentBeforeStateSent),
+        // Received before the state was sent, sent after it.
+        (
+            (-5_000, 20_000, 30_000),
+            StampFault::ReceivedBeforeStateSent,
+        ),
+        // Received after the torque was sent.
+        ((30_000, 20_000, 40_000), StampFault::ReceivedAfterSent),
+        // Sent after the plant saw it: in the future of the plant's clock.
+        ((10_000, 50_000, 20_000), StampFault::SentAfterSeen),
+    ];
+    for ((received, sent, seen), fault) in cases {
+        let mut node = PlantNode::from_scenario(&scenario());
+        node.finish(&clocked(0, Some(10_000)));
+        let closed = node.finish(&with_stamps(received, sent, seen));
+        assert_eq!(
+            closed.truth.flags,
+            cycle_flags::MISSED | cycle_flags::STAMPS_REJECTED,
+            "{fault}"
+        );
+        assert_eq!(closed.truth.latency_ns, 0, "{fault}");
+        assert_eq!(
+            closed.truth.applied_u[0], 1.0,
+            "{fault}: the last torque is held"
+        );
+        let events: Vec<_> = closed.events.iter().map(|e| (e.kind, e.value)).collect();
+        assert_eq!(
+            events,
+            [
+                (EventKind::ImpossibleStamps as u32, fault as u64),
+                (EventKind::DeadlineMissed as u32, 1)
+            ],
+            "{fault}"
+        );
+        let c = node.timing().counters();
+        assert_eq!(
+            (c.on_time, c.deadline_misses, c.impossible_stamp_torques),
+            (1, 1, 1),
+            "{fault}"
+        );
+        assert_eq!(c.misses_by_cause.contract_violated, 1, "{fault}");
+        assert_eq!(c.misses_by_cause.controller_silent, 0, "{fault}");
+        // Only cycle 0 reached the histograms: nothing from the rejected torque.
+        let hops = c.hops_us.unwrap();
+        assert!(
+            hops.answer.max < 11.0 && c.latency_us.unwrap().max < 11.0,
+            "{fault}: {c:?}"
+        );
+    }
+}
+
+#[test]
+fn a_torque_with_zero_stamps_is_rejected_and_no_hop_is_recorded() {
+    for (received_ns, stamp_ns) in [(0, 1_020_000), (1_010_000, 0)] {
+        let mut node = PlantNode::from_scenario(&scenario());
+        let mut input = clocked(1, Some(20_000));
+        let t = &mut input.answer.as_mut().unwrap().torque;
+        (t.received_ns, t.stamp_ns) = (received_ns, stamp_ns);
+        let closed = node.finish(&input);
+        assert_eq!(
+            closed.truth.flags,
+            cycle_flags::MISSED | cycle_flags::STAMPS_REJECTED
+        );
+        assert_eq!(closed.events[0].value, StampFault::Zero as u64);
+        let c = node.timing().counters();
+        assert_eq!((c.on_time, c.impossible_stamp_torques), (0, 1));
+        assert_eq!(
+            (c.hops_us, c.latency_us, c.round_trip_us),
+            (None, None, None)
+        );
+    }
+}
+
+#[test]
+fn impossible_stamps_count_toward_the_brake() {
+    let s = scenario();
+    let hold = s.plant.safety.hold_misses as u64;
+    let mut node = PlantNode::from_scenario(&s);
+    node.finish(&clocked(0, Some(10_000)));
+    for k in 1..=hold + 1 {
+        let mut input = clocked(k, Some(20_000));
+        input.answer.as_mut().unwrap().torque.received_ns = 0;
+        node.finish(&input);
+    }
+    let c = node.timing().counters();
+    assert_eq!(c.impossible_stamp_torques, hold + 1);
+    assert!(c.safe_stop && node.plant().braked());
+}
+
+#[test]
+fn torques_answering_a_future_cycle_are_counted_as_a_contract_violation() {
+    let mut node = PlantNode::from_scenario(&scenario());
+    node.finish(&clocked(0, Some(10_000)));
+    // Cycle 1 gets only torques claiming to answer cycles 2 and 5.
+    let mut one = clocked(1, None);
+    for answers in [2, 5] {
+        one.unmatched.future.count += 1;
+        one.unmatched.future.furthest = answers;
+    }
+    let closed = node.finish(&one);
+    assert_eq!(
+        closed.truth.flags,
+        cycle_flags::MISSED | cycle_flags::FUTURE_REJECTED
+    );
+    let events: Vec<_> = closed.events.iter().map(|e| (e.kind, e.value)).collect();
+    assert_eq!(
+        events,
+        [
+            (EventKind::FutureTorque as u32, 5),
+            (EventKind::DeadlineMissed as u32, 1)
+        ]
+    );
+    // Cycle 2 gets one beside its own answer: counted, and the answer applies.
+    let mut two = clocked(2, Some(10_000));
+    two.unmatched.future = runtime::answer_match::FutureAnswers {
+        count: 1,
+        furthest: 9,
+    };
+    let closed = node.finish(&two);
+    assert_eq!(closed.truth.flags, cycle_flags::FUTURE_REJECTED);
+    let c = node.timing().counters();
+    assert_eq!((c.future_torques, c.on_time, c.deadline_misses), (3, 2, 1));
+    assert_eq!(
+        (
+            c.misses_by_cause.contract_violated,
+            c.misses_by_cause.controller_silent
+        ),
+        (1, 0)
+    );
+}
+
+#[test]
+fn every_cycle_counts_its_saturated_torque_in_lockstep_too() {
+    let mut node = PlantNode::from_scenario(&scenario());
+    for k in 0..5 {
+        let closed = node.finish(&lockstep(k, 1e6));
+        assert_eq!(closed.truth.flags, cycle_flags::SATURATED);
+    }
+    node.finish(&lockstep(5, 1.0));
+    assert_eq!(node.timing().counters().saturated_cycles, 5);
+    let report = node.report(Mode::Lockstep, Default::default(), 0.5, 0.5);
+    assert_eq!(report.counters.saturated_cycles, 5);
+    assert_eq!(report.cycles_per_s, Some(12.0), "6 cycles in 0.5 s");
 }

@@ -203,3 +203,64 @@ fn damaged_frames_are_errors_not_panics() {
     .unwrap();
     assert!(matches!(back, Frame::Torque { torque, .. } if torque.dof == 1000));
 }
+
+/// The bridge puts a torque's stamps on the plant's clock, so the plant's ordering
+/// checks (docs/CONTRACT.md, impossible stamps) hold across hosts: whatever the offset
+/// between the two clocks, an honest torque arrives with state sent <= received <= sent
+/// <= seen, because the controller side's part of the round trip (received to the
+/// torque's departure) is a part of the plant side's (state sent to torque arrival).
+#[test]
+fn a_torque_across_hosts_keeps_its_stamps_in_order_on_the_plants_clock() {
+    use ipc_types::messages::{CycleStamps, StampFault};
+    // The controller host's clock reads 3 s behind the plant host's, or 7 s ahead.
+    for controller_minus_plant in [-3_000_000_000_i64, 7_000_000_000] {
+        let on_controller = |plant_ns: u64| plant_ns.checked_add_signed(controller_minus_plant);
+        let sent = 10_000_000_000; // The plant sends the state (plant clock).
+        // Its bridge forwards it 5 us later; 40 us on the wire each way; the
+        // controller takes it 2 us after its bridge and answers 10 us later; its
+        // bridge sends the torque 3 us after that.
+        let state_departure = sent + 5_000;
+        let received = on_controller(state_departure + 40_000 + 2_000).unwrap();
+        let torque_sent = received + 10_000;
+        let torque_departure = torque_sent + 3_000;
+        // On the plant's clock: back at its bridge after the controller side's 15 us.
+        let arrival = state_departure + 40_000 + 15_000 + 40_000;
+        let torque = Torque {
+            answers: 1,
+            stamp_ns: torque_sent,
+            received_ns: received,
+            dof: 1,
+            ..Torque::default()
+        };
+        let frame = Frame::Torque {
+            torque,
+            residence_ns: NO_RESIDENCE,
+        };
+        let Frame::Torque { torque: back, .. } = roundtrip(frame, torque_departure, arrival)
+        else {
+            panic!("not a torque");
+        };
+        let stamps = |back: &Torque| CycleStamps {
+            state_sent_ns: sent,
+            state_received_ns: back.received_ns,
+            torque_sent_ns: back.stamp_ns,
+            torque_seen_ns: arrival + 1_000,
+            ..CycleStamps::default()
+        };
+        assert_eq!(stamps(&back).answer_fault(), None, "{controller_minus_plant}: {back:?}");
+        assert!(back.received_ns > sent && back.stamp_ns <= arrival);
+        // An unset stamp is still caught: zero crosses as zero.
+        let unset = Frame::Torque {
+            torque: Torque {
+                received_ns: 0,
+                ..torque
+            },
+            residence_ns: NO_RESIDENCE,
+        };
+        let Frame::Torque { torque: back, .. } = roundtrip(unset, torque_departure, arrival)
+        else {
+            panic!("not a torque");
+        };
+        assert_eq!(stamps(&back).answer_fault(), Some(StampFault::Zero));
+    }
+}

@@ -1,6 +1,7 @@
 //! `hil contract`: the message contract of this build, for bindings in other languages
 //! (docs/CONTRACT.md): `--json` is the machine-readable form a binding checks itself
-//! against; without it, a table of every payload's fields and offsets.
+//! against; without it, a table of every payload's fields and offsets, the enums and
+//! flag bits.
 
 use anyhow::Result;
 use clap::Args;
@@ -31,7 +32,8 @@ impl ContractCommand {
     }
 }
 
-/// Every payload's fields and offsets, the services and their wake-up events.
+/// Every payload's fields and offsets, the enums, the flag bits, the services and their
+/// wake-up events.
 fn table() -> String {
     let c = contract();
     let mut out = String::new();
@@ -54,6 +56,18 @@ fn table() -> String {
                 format!("[{}; {}]", f.ty, f.count)
             };
             let _ = writeln!(out, "  {:>4}  {:<20} {ty}", f.offset, f.name);
+        }
+    }
+    for e in &c.enums {
+        let _ = writeln!(out, "\n{} (u32)", e.name);
+        for v in &e.values {
+            let _ = writeln!(out, "  {:>4}  {}", v.value, v.name);
+        }
+    }
+    for f in &c.flags {
+        let _ = writeln!(out, "\n{} ({})", f.name, f.field);
+        for b in &f.bits {
+            let _ = writeln!(out, "  {:>#6x}  {}", b.value, b.name);
         }
     }
     let _ = writeln!(

@@ -6,7 +6,7 @@
 use super::{RunEnd, Schedule, publish_closed};
 use crate::clock::{now_ns, sleep_then_spin_until_ns};
 use crate::margin::{MarginMode, WakeMargin};
-use crate::node::{CycleInput, PlantCycle, Stale};
+use crate::node::{CycleInput, PlantCycle, Unmatched};
 use crate::termination;
 use crate::transport::PlantPort;
 use crate::wait::Waited;
@@ -71,11 +71,11 @@ impl Schedule for Clocked {
             let sent_ns = now_ns();
             port.send_state(node.state(k, sent_ns))?;
             let deadline_ns = node.deadline(tick_ns, sent_ns);
-            let mut stale = Stale::default();
+            let mut unmatched = Unmatched::default();
             // A torque sent by the deadline is on time however late it is seen: wait a
             // little past the deadline for the hop back, and let the node judge the stamp.
             let until_ns = deadline_ns + grace_ns;
-            let answer = match port.wait_answer(k, until_ns, &mut stale)? {
+            let answer = match port.wait_answer(k, until_ns, &mut unmatched)? {
                 Waited::Ready(answer) => Some(answer),
                 Waited::TimedOut | Waited::Closed => None,
                 Waited::Interrupted => {
@@ -89,7 +89,7 @@ impl Schedule for Clocked {
                 sent_ns,
                 deadline_ns: Some(deadline_ns),
                 answer,
-                stale,
+                unmatched,
                 plant_stall_ns: port.take_stall_ns(),
             });
             if publish_closed(port, &closed, k, &mut end)? {

@@ -7,7 +7,7 @@
 //! same nodes, the same schedule, the same recorder.
 
 use super::{PlantPort, Tap, stamp};
-use crate::node::{Answer, ControllerCycle, Stale};
+use crate::node::{Answer, ControllerCycle, Unmatched};
 use crate::wait::Waited;
 use anyhow::Result;
 use ipc_types::messages::{Event, State, Truth};
@@ -46,14 +46,13 @@ impl<C: ControllerCycle, T: Tap> PlantPort for Direct<C, T> {
         &mut self,
         seq: u64,
         _until_ns: u64,
-        stale: &mut Stale,
+        unmatched: &mut Unmatched,
     ) -> Result<Waited<Answer>> {
         Ok(match self.pending.take() {
-            Some(answer) if answer.torque.answers == seq => Waited::Ready(answer),
-            Some(answer) => {
-                stale.drop_one(answer);
-                Waited::TimedOut
-            }
+            Some(answer) => match unmatched.sort(seq, answer) {
+                Some(answer) => Waited::Ready(answer),
+                None => Waited::TimedOut,
+            },
             None => Waited::TimedOut,
         })
     }

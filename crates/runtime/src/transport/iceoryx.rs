@@ -13,7 +13,7 @@ use crate::clock::now_ns;
 use crate::link::{self, Link, Pub, Sub, publish, receive, receive_with};
 use crate::margin::{MarginMode, WakeMargin};
 use crate::namespace::PeerState;
-use crate::node::{Answer, Answered, Stale};
+use crate::node::{Answer, Answered, Unmatched};
 use crate::wait::{OwedWake, WaitStrategy, Waited, Waiter};
 use anyhow::{Result, anyhow, bail};
 use iceoryx2::prelude::*;
@@ -294,7 +294,7 @@ where
         &mut self,
         seq: u64,
         until_ns: u64,
-        stale: &mut Stale,
+        unmatched: &mut Unmatched,
     ) -> Result<Waited<Answer>> {
         let torque = &self.torque;
         let owed = Some(&mut self.state_ready);
@@ -305,11 +305,8 @@ where
                         torque,
                         seen_ns: now_ns(),
                     };
-                    if torque.answers == seq {
+                    if let Some(answer) = unmatched.sort(seq, answer) {
                         return Ok(Some(answer));
-                    }
-                    if torque.answers < seq {
-                        stale.drop_one(answer);
                     }
                 }
                 Ok(None)

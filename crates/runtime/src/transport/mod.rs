@@ -17,7 +17,7 @@ pub mod monitoring;
 pub mod tapped;
 pub mod uds;
 
-use crate::node::{Answer, Answered, Stale};
+use crate::node::{Answer, Answered, Unmatched};
 use crate::wait::Waited;
 use anyhow::Result;
 use ipc_types::messages::{Event, State, Telemetry, Torque, Truth};
@@ -31,11 +31,16 @@ pub trait PlantPort {
     }
     /// Publishes state `k` and wakes whoever waits for it.
     fn send_state(&mut self, state: State) -> Result<()>;
-    /// Waits until `until_ns` for the torque answering `seq`. Torques answering earlier
-    /// states are drained and counted in `stale`; a transport that carries nothing else
-    /// may return `Closed` when the peer has gone.
-    fn wait_answer(&mut self, seq: u64, until_ns: u64, stale: &mut Stale)
-    -> Result<Waited<Answer>>;
+    /// Waits until `until_ns` for the torque answering `seq`. Every torque received is
+    /// sorted by [`Unmatched::sort`] (the one matching rule): those answering another
+    /// cycle are drained and counted in `unmatched`. A transport that carries nothing
+    /// else may return `Closed` when the peer has gone.
+    fn wait_answer(
+        &mut self,
+        seq: u64,
+        until_ns: u64,
+        unmatched: &mut Unmatched,
+    ) -> Result<Waited<Answer>>;
     /// The longest stall this end noticed (its clock jumping while it spun) since the
     /// last call; 0 if none, or if it cannot tell.
     fn take_stall_ns(&mut self) -> u64 {

@@ -3,7 +3,7 @@
 //! carry the monitoring streams (the socket), and how tests compare transports.
 
 use super::{PlantPort, Tap};
-use crate::node::{Answer, Stale};
+use crate::node::{Answer, Unmatched};
 use crate::wait::Waited;
 use anyhow::Result;
 use ipc_types::messages::{Event, State, Truth};
@@ -27,9 +27,9 @@ impl<P: PlantPort, T: Tap> PlantPort for Tapped<P, T> {
         &mut self,
         seq: u64,
         until_ns: u64,
-        stale: &mut Stale,
+        unmatched: &mut Unmatched,
     ) -> Result<Waited<Answer>> {
-        let waited = self.port.wait_answer(seq, until_ns, stale)?;
+        let waited = self.port.wait_answer(seq, until_ns, unmatched)?;
         if let Waited::Ready(answer) = &waited {
             self.tap.torque(&answer.torque);
         }

@@ -5,7 +5,7 @@
 
 use super::{ControllerPort, PlantPort, stamp};
 use crate::clock::now_ns;
-use crate::node::{Answer, Answered, Stale};
+use crate::node::{Answer, Answered, Unmatched};
 use crate::wait::Waited;
 use anyhow::{Context, Result, bail};
 use ipc_types::MAX_DOF;
@@ -96,7 +96,7 @@ impl PlantPort for UdsPlantPort {
         &mut self,
         seq: u64,
         until_ns: u64,
-        stale: &mut Stale,
+        unmatched: &mut Unmatched,
     ) -> Result<Waited<Answer>> {
         let fd = self.stream.as_raw_fd();
         while readable_before(fd, until_ns)? {
@@ -109,11 +109,8 @@ impl PlantPort for UdsPlantPort {
                 torque,
                 seen_ns: now_ns(),
             };
-            if torque.answers == seq {
+            if let Some(answer) = unmatched.sort(seq, answer) {
                 return Ok(Waited::Ready(answer));
-            }
-            if torque.answers < seq {
-                stale.drop_one(answer);
             }
         }
         if crate::termination::requested() {
