@@ -170,3 +170,34 @@ fn hil_model_mistakes_are_one_line_and_a_non_zero_exit() {
         "nothing was started"
     );
 }
+
+#[test]
+fn a_urdf_nested_twenty_thousand_deep_is_refused_in_one_line_not_a_stack_overflow() {
+    let dir = TempDir::new("urdf-deep");
+    let deep = dir.path().join("deep.urdf");
+    let depth = 20_000;
+    std::fs::write(
+        &deep,
+        format!(
+            "<robot name=\"deep\"><link name=\"base\">{}{}</link></robot>",
+            "<visual>".repeat(depth),
+            "</visual>".repeat(depth)
+        ),
+    )
+    .unwrap();
+    let out = hil(&["model", &deep.to_string_lossy()], LONG);
+    let stderr = text(&out.stderr);
+    // A stack overflow aborts (SIGABRT, exit status 134 through a shell).
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}: {stderr}",
+        describe(&out.status)
+    );
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{stderr}");
+    assert!(
+        lines[0].contains("nests elements more than 100 deep (line 1)"),
+        "{stderr}"
+    );
+}

@@ -22,6 +22,7 @@ pub mod bench;
 mod robot;
 pub mod spatial;
 pub mod urdf;
+mod xml_depth;
 
 pub use robot::{
     ChainError, DEFAULT_FRICTION_VELOCITY, Joint, JointKind, Joints, Limits, MAX_DOF, MassMatrix,

@@ -49,6 +49,14 @@ fn err<T>(message: impl Into<String>) -> Result<T, UrdfError> {
 /// Reads and loads a URDF file.
 pub fn load_file(path: impl AsRef<Path>) -> Result<Loaded, UrdfError> {
     let path = path.as_ref();
+    let size = std::fs::metadata(path).map_or(0, |m| m.len());
+    if size > crate::xml_depth::MAX_BYTES as u64 {
+        return err(format!(
+            "{} is {size} bytes: a URDF of at most {} is accepted",
+            path.display(),
+            crate::xml_depth::MAX_BYTES
+        ));
+    }
     let text = std::fs::read_to_string(path)
         .map_err(|e| UrdfError(format!("cannot read {}: {e}", path.display())))?;
     load_str(&text)
@@ -56,6 +64,7 @@ pub fn load_file(path: impl AsRef<Path>) -> Result<Loaded, UrdfError> {
 
 /// Loads URDF text.
 pub fn load_str(text: &str) -> Result<Loaded, UrdfError> {
+    crate::xml_depth::check(text).map_err(UrdfError)?;
     let parsed = urdf_rs::read_from_string(text).map_err(|e| {
         let message = e.to_string();
         UrdfError(format!(

@@ -305,6 +305,21 @@ fn unsupported_structures_are_one_line_errors_naming_the_element() {
 }
 
 #[test]
+fn deeply_nested_elements_are_refused_before_parsing() {
+    // The parser recurses per element: 20 000 levels overflowed the stack (an abort).
+    let depth = 20_000;
+    let deep = format!(
+        "<robot name=\"deep\"><link name=\"base\">{}{}</link></robot>",
+        "<visual>".repeat(depth),
+        "</visual>".repeat(depth)
+    );
+    let e = error_of(&deep);
+    assert!(e.contains("nests elements more than 100 deep"), "{e}");
+    // An ordinary chain is far below the limit.
+    assert!(load_str(&robot(&two_joints(&[]))).is_ok());
+}
+
+#[test]
 fn suspicious_inertial_data_is_a_warning_naming_the_link() {
     let warnings = |text: &str| -> Vec<String> {
         load_str(text)
