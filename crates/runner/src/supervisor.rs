@@ -47,6 +47,22 @@ pub struct Plan {
     pub two_host: Option<crate::two_host::Side>,
 }
 
+impl Plan {
+    /// The CPUs plant and controller are pinned to (what the supervisor's own threads
+    /// keep off).
+    fn loop_cpus(&self) -> Vec<usize> {
+        let controller = match &self.controller {
+            ControllerPlan::Builtin(args) => args.looping.cpu,
+            ControllerPlan::Command { realtime, .. } => realtime.cpu,
+            ControllerPlan::ByHand { .. } => None,
+        };
+        [self.plant.looping.cpu, controller]
+            .into_iter()
+            .flatten()
+            .collect()
+    }
+}
+
 /// Who answers the plant: the built-in controller, the user's command in its place, or
 /// a process started by hand (docs/CONTRACT.md).
 #[derive(Debug, Clone)]
@@ -176,6 +192,7 @@ impl Session<'_> {
         let (log, stderr) = Log::open(
             &self.plan.out_dir.join(format!("{process}.log")),
             self.plan.echo,
+            &self.plan.loop_cpus(),
         )?;
         // A foreign controller's stdout goes to its log too (Python prints there), and
         // so does the bridge's (zenoh logs there).
