@@ -6,6 +6,9 @@ wrong layout is refused at connect, before a single sample is written."""
 
 import ctypes
 import os
+import select
+import signal
+import threading
 import time
 
 import iceoryx2 as iox2
@@ -311,15 +314,51 @@ def minimise_timer_slack() -> None:
 
 
 def die_with_supervisor() -> None:
-    """Started by a supervisor (HIL_SUPERVISOR_PID), end with it: the kernel sends
-    SIGTERM when it dies (PR_SET_PDEATHSIG), and a supervisor already gone counts too."""
+    """Started by a supervisor (HIL_SUPERVISOR_PID), end with it: SIGTERM when it dies,
+    and a supervisor already gone counts too. Started directly, the kernel sends it
+    (PR_SET_PDEATHSIG); through a wrapper that stays (a shell without `exec`) the parent
+    is the wrapper, so the supervisor is looked for among the ancestors and watched
+    through a pidfd."""
     supervisor = os.environ.get("HIL_SUPERVISOR_PID")
     if not supervisor:
         return
+    supervisor = int(supervisor)
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(1, ctypes.c_ulong(15), ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
-    if os.getppid() != int(supervisor):
-        os.kill(os.getpid(), 15)
+    if os.getppid() == supervisor:
+        return
+    # Opened before the ancestry is checked: a supervisor found among the ancestors then
+    # is the process the pidfd refers to, not a later one with its pid.
+    try:
+        pidfd = os.pidfd_open(supervisor)
+    except OSError:
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+    if supervisor not in ancestors():
+        os.close(pidfd)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+
+    def watch() -> None:
+        select.select([pidfd], [], [])
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="supervisor-watch", daemon=True).start()
+
+
+def ancestors() -> list:
+    """The pids above this process, its parent first, up to (not including) pid 1."""
+    found, pid = [], os.getppid()
+    while pid > 1 and pid not in found:
+        found.append(pid)
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                stat = f.read()
+        except OSError:
+            break
+        # `pid (comm) state ppid ...`: the command may hold spaces and parentheses.
+        pid = int(stat[stat.rindex(")") + 1:].split()[1])
+    return found
 
 
 __all__ = ["ContractError", "ControllerPorts", "HilError", "Run", "publish", "receive"]

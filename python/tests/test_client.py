@@ -6,7 +6,11 @@ import ctypes
 import math
 import os
 import pathlib
+import signal
+import subprocess
 import sys
+import tempfile
+import time
 import unittest
 from unittest import mock
 
@@ -132,6 +136,55 @@ class References(unittest.TestCase):
         self.assertEqual((qd[1], dqd[1], qdd[1]), (0.4, 0.0, 0.0))
         numeric = (r.at(t + eps)[0][0] - r.at(t - eps)[0][0]) / (2 * eps)
         self.assertAlmostEqual(numeric, dqd[0], places=8)
+
+
+# A stand-in supervisor: starts the client behind a shell that stays (no `exec`), then
+# waits to be killed. The client says "ready" once supervised and "terminated" on SIGTERM.
+SUPERVISOR = """
+import os, subprocess, sys, time
+os.environ["HIL_SUPERVISOR_PID"] = str(os.getpid())
+subprocess.Popen(["sh", "-c", sys.argv[1] + "; true"])
+time.sleep(60)
+"""
+
+CLIENT = """
+import pathlib, signal, sys, time
+sys.path.insert(0, "{root}")
+from hil_client.run import die_with_supervisor
+out = pathlib.Path("{out}")
+signal.signal(signal.SIGTERM, lambda *_: (out.joinpath("terminated").touch(), sys.exit(0)))
+die_with_supervisor()
+out.joinpath("ready").touch()
+time.sleep(30)
+"""
+
+
+def wait_for(path: pathlib.Path, seconds: float) -> bool:
+    end = time.monotonic() + seconds
+    while not path.exists() and time.monotonic() < end:
+        time.sleep(0.02)
+    return path.exists()
+
+
+class Supervision(unittest.TestCase):
+    def test_a_client_behind_a_shell_stays_while_its_supervisor_lives_and_ends_with_it(self):
+        with tempfile.TemporaryDirectory() as out:
+            out = pathlib.Path(out)
+            root = str(pathlib.Path(__file__).resolve().parents[1])
+            client = f"{sys.executable} -c '{CLIENT.format(root=root, out=str(out))}'"
+            supervisor = subprocess.Popen([sys.executable, "-c", SUPERVISOR, client])
+            try:
+                self.assertTrue(wait_for(out / "ready", 20), "the client never got going")
+                time.sleep(0.3)
+                self.assertFalse((out / "terminated").exists(),
+                                 "the client ended while its supervisor lived")
+                supervisor.send_signal(signal.SIGKILL)
+                supervisor.wait()
+                self.assertTrue(wait_for(out / "terminated", 10),
+                                "the client outlived its SIGKILLed supervisor")
+            finally:
+                supervisor.kill()
+                supervisor.wait()
 
 
 if __name__ == "__main__":

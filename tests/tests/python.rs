@@ -461,3 +461,37 @@ fn the_readme_skeleton_controller_runs_in_the_loop() {
         );
     }
 }
+
+/// Behind a shell that stays (no `exec`), the client's parent is the shell, not the
+/// supervisor: it follows the supervisor among its ancestors instead of ending at once.
+#[test]
+fn a_python_controller_behind_a_shell_without_exec_serves_the_whole_run() {
+    let Some(python) = python() else { return };
+    let dir = TempDir::new("py-shell");
+    let id = run_id("py-shell");
+    let out_dir = dir.path().join("out");
+    let command = format!(
+        "sh -c '{}; echo wrapper done >&2'",
+        example(&python, "smdob")
+    );
+    let out = hil_run(
+        &id,
+        &out_dir,
+        &[
+            "--mode",
+            "lockstep",
+            "--duration",
+            "1",
+            "--controller-cmd",
+            &command,
+        ],
+        &[],
+    );
+    assert_success(&out, "a Python controller behind a shell");
+    assert_nothing_left(&id);
+    assert_processes_gone(&out_dir);
+    assert_eq!(summary(&out_dir)["cycles"], 1000);
+    // The shell ran on after its controller, which had served to the end.
+    let log = std::fs::read_to_string(out_dir.join("controller.log")).unwrap();
+    assert!(log.contains("wrapper done"), "{log}");
+}

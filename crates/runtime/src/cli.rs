@@ -268,8 +268,11 @@ impl std::error::Error for ExitWith {}
 pub const SUPERVISOR_PID_ENV: &str = "HIL_SUPERVISOR_PID";
 
 /// A process started by a supervisor ends with it: when the supervisor dies (even
-/// SIGKILLed) the kernel sends this process SIGTERM, and it leaves through its normal
-/// exit path, writing what it has. A supervisor already gone counts as that SIGTERM.
+/// SIGKILLed) this process gets SIGTERM, and it leaves through its normal exit path,
+/// writing what it has. A supervisor already gone counts as that SIGTERM. Started
+/// directly, the kernel sends it (`PR_SET_PDEATHSIG`); started through a wrapper that
+/// stays (a shell without `exec`), the parent is the wrapper, so the supervisor is
+/// recognised among the ancestors and watched through a pidfd.
 fn die_with_supervisor() {
     let Some(supervisor) = std::env::var(SUPERVISOR_PID_ENV)
         .ok()
@@ -277,13 +280,61 @@ fn die_with_supervisor() {
     else {
         return;
     };
+    let terminate = || {
+        // SAFETY: kill(2) of this process with a signal number.
+        unsafe { libc::kill(libc::getpid(), libc::SIGTERM) };
+    };
     // SAFETY: prctl with PR_SET_PDEATHSIG takes a signal number; getppid cannot fail.
     unsafe {
         libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong);
-        if libc::getppid() != supervisor {
-            libc::raise(libc::SIGTERM);
+        if libc::getppid() == supervisor {
+            return;
         }
     }
+    // Opened before the ancestry is checked: a supervisor found among the ancestors
+    // afterwards is the process the pidfd refers to, not a later one with its pid.
+    // SAFETY: pidfd_open(2) takes a pid and flags, and returns a descriptor or -1.
+    let pidfd = unsafe { libc::syscall(libc::SYS_pidfd_open, supervisor, 0) } as i32;
+    if pidfd < 0 || !ancestors().contains(&supervisor) {
+        return terminate();
+    }
+    let watcher = std::thread::Builder::new()
+        .name("supervisor-watch".to_string())
+        .spawn(move || {
+            let mut poll = libc::pollfd {
+                fd: pidfd,
+                events: libc::POLLIN,
+                revents: 0,
+            };
+            // SAFETY: poll(2) on one pollfd we own; a pidfd is readable once its process
+            // has ended.
+            while unsafe { libc::poll(&mut poll, 1, -1) } < 0
+                && std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted
+            {
+            }
+            terminate();
+        });
+    if watcher.is_err() {
+        terminate();
+    }
+}
+
+/// The pids above this process, its parent first, up to (not including) pid 1.
+fn ancestors() -> Vec<i32> {
+    let parent_of = |pid: i32| -> Option<i32> {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // `pid (comm) state ppid ...`: the command may hold spaces and parentheses.
+        let after = &stat[stat.rfind(')')? + 1..];
+        after.split_whitespace().nth(1)?.parse().ok()
+    };
+    let mut found = Vec::new();
+    // SAFETY: getppid cannot fail.
+    let mut pid = unsafe { libc::getppid() };
+    while pid > 1 && !found.contains(&pid) {
+        found.push(pid);
+        pid = parent_of(pid).unwrap_or(0);
+    }
+    found
 }
 
 /// Runs a process's main and turns an error into one line on stderr and exit code 1
