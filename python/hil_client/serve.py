@@ -133,13 +133,19 @@ def serve(controller, ports: ControllerPorts, rate_hz: float, settings: Settings
         if ports.run_ended():
             return "run ended", answered
         alive, pid = run.peer("plant")
-        if alive == "dead":
+        if alive == "absent" and ports.run_ended():
+            # The plant ended the run between the two looks.
+            return "run ended", answered
+        # Its dead node is removed by the first process that leaves the run: a plant that
+        # sent states and is gone without ending the run died.
+        if alive == "dead" or alive == "absent" and last_seq is not None:
+            how = (f"process {pid} died" if alive == "dead"
+                   else "its process ended without ending the run")
             if not loss_reported:
                 loss_reported = True
                 report(0)
-                print(f"{name}: plant lost: process {pid} died after cycle {last_seq or 0}",
-                      file=sys.stderr)
-            return f"plant lost (pid {pid})", answered
+                print(f"{name}: plant lost: {how} after cycle {last_seq or 0}", file=sys.stderr)
+            return f"plant lost ({f'pid {pid}' if alive == 'dead' else 'gone'})", answered
         silent = time.monotonic() - last_heard
         if last_seq is None and silent > settings.startup_timeout:
             raise HilError(f"no state from a plant within {settings.startup_timeout:.1f} s "

@@ -147,14 +147,30 @@ impl Supervision<IoxControllerPort> for PlantWatch<'_> {
             return Ok(Some("run ended".to_string()));
         }
         let k = self.last_seq.unwrap_or(0);
-        if let PeerState::Dead(pid) = self.link.peer(Process::Plant)? {
+        let lost = match self.link.peer(Process::Plant)? {
+            PeerState::Dead(pid) => Some((format!("process {pid} died"), format!("pid {pid}"))),
+            // Its dead node is removed by the first process that leaves the run: a plant
+            // that sent states and is gone without ending the run died.
+            PeerState::Absent if self.last_seq.is_some() => {
+                // A plant that ended the run between the two looks is not lost.
+                if port.run_ended()? {
+                    return Ok(Some("run ended".to_string()));
+                }
+                Some((
+                    "its process ended without ending the run".to_string(),
+                    "gone".to_string(),
+                ))
+            }
+            _ => None,
+        };
+        if let Some((how, short)) = lost {
             if !self.loss_reported {
                 self.loss_reported = true;
                 self.report(port, false)?;
-                runtime::say!("controller: plant lost: process {pid} died after cycle {k}");
+                runtime::say!("controller: plant lost: {how} after cycle {k}");
             }
             if self.args.on_plant_loss == OnPlantLoss::Exit {
-                return Ok(Some(format!("plant lost (pid {pid})")));
+                return Ok(Some(format!("plant lost ({short})")));
             }
         }
         let silent = self.last_heard.elapsed().as_secs_f64();

@@ -57,6 +57,55 @@ impl Children {
     }
 }
 
+impl Children {
+    /// "controller (pid 12), monitor (pid 13)" for `pids`.
+    pub(crate) fn names(&self, pids: &[u32]) -> String {
+        self.0
+            .iter()
+            .filter(|r| pids.contains(&r.pid))
+            .map(|r| format!("{} (pid {})", r.process, r.pid))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Stops the children `pids` on purpose (their end does not fail the run): SIGTERM
+    /// (and SIGCONT, so a stopped one hears it), SIGKILL for what is left after `grace`.
+    /// Their exits are left for the next poll to record. Says which signals it took.
+    pub(crate) fn stop(&mut self, pids: &[u32], grace: Duration) -> &'static str {
+        let mut stopping: Vec<&mut Running> = self
+            .0
+            .iter_mut()
+            .filter(|r| r.exited.is_none() && pids.contains(&r.pid))
+            .collect();
+        for r in stopping.iter_mut() {
+            r.killed_by_fault = true;
+            // SAFETY: plain kill(2) on our own child's pid, not yet reaped.
+            unsafe {
+                libc::kill(r.pid as i32, libc::SIGTERM);
+                libc::kill(r.pid as i32, libc::SIGCONT);
+            }
+        }
+        let start = Instant::now();
+        let ended = |r: &mut Running| r.child.try_wait().ok().flatten().is_some();
+        while start.elapsed() < grace && !stopping.iter_mut().all(|r| ended(r)) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let mut killed = false;
+        for r in stopping.iter_mut() {
+            if !ended(r) {
+                killed = true;
+                let _ = r.child.kill();
+                let _ = r.child.wait();
+            }
+        }
+        if killed {
+            "SIGTERM, then SIGKILL"
+        } else {
+            "SIGTERM"
+        }
+    }
+}
+
 impl Running {
     pub(crate) fn poll(&mut self) -> Option<ExitStatus> {
         if self.exited.is_none() {

@@ -25,5 +25,6 @@ pub mod pause;
 mod processes_file;
 pub mod replay;
 pub mod run_dir;
+mod run_end;
 pub mod supervisor;
 pub mod two_host;

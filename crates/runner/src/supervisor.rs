@@ -26,6 +26,8 @@ use std::time::{Duration, Instant};
 
 pub use crate::processes_file::write_processes;
 
+mod inject;
+
 /// Everything needed to start one run: each process's typed command line.
 #[derive(Debug, Clone)]
 pub struct Plan {
@@ -345,67 +347,6 @@ impl Session<'_> {
             std::thread::sleep(Duration::from_millis(2));
         }
     }
-
-    fn inject(&mut self, fault: Fault, run_time_s: f64) -> Result<()> {
-        let mut stamp_ns = now_ns();
-        let pid = match fault.action {
-            Action::Restart => self.spawn(fault.process)?,
-            Action::Kill | Action::Stop { .. } => {
-                let running = self.children.live(fault.process).ok_or_else(|| {
-                    anyhow!(
-                        "fault {}:{}: no live {} to signal",
-                        fault.action_name(),
-                        fault.process,
-                        fault.process
-                    )
-                })?;
-                let pid = running.pid;
-                if let Action::Stop { duration_s } = fault.action {
-                    // Its own process resumes it, even if we are killed meanwhile.
-                    let hil = self.plan.bin_dir.join("hil");
-                    let (pause, stopped_ns) =
-                        Pause::start(&hil, pid, Duration::from_secs_f64(duration_s))?;
-                    self.pauses.push((self.outcome.injected.len(), pause));
-                    stamp_ns = stopped_ns;
-                } else {
-                    running.killed_by_fault = true;
-                    // Stamped before the signal: the fault cannot act before it, and a
-                    // supervisor preempted after kill(2) would stamp it after the plant
-                    // had already seen the controller miss.
-                    stamp_ns = now_ns();
-                    // SAFETY: kill(2) on our own child's pid.
-                    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-                }
-                pid
-            }
-        };
-        let cycle = (run_time_s * self.plan.rate_hz) as u64;
-        let _ = publish(
-            &self.events,
-            link::event(
-                Process::Supervisor,
-                EventKind::FaultInjected,
-                cycle,
-                run_time_s,
-                pid as u64,
-            ),
-        );
-        if self.plan.echo {
-            eprintln!(
-                "hil: injected {} on {} (pid {pid}) at {run_time_s:.3} s",
-                fault.action_name(),
-                fault.process
-            );
-        }
-        self.outcome.injected.push(InjectedFault {
-            fault,
-            pid,
-            stamp_ns,
-            run_time_s,
-            resumed_ns: None,
-        });
-        Ok(())
-    }
 }
 
 /// Runs one experiment to its end.
@@ -446,6 +387,11 @@ fn supervise(s: &mut Session) -> Result<()> {
     }
     // The controller's host learns cycle 0's time from the plant's host.
     let mut net = crate::two_host::NetSchedule::new(s.plan.two_host.as_ref())?;
+    let first_cycle_by = Instant::now()
+        + s.plan.startup_timeout
+        + s.plan.two_host.as_ref().map_or(Duration::ZERO, |side| {
+            Duration::from_secs_f64(side.bridge.link.peer_timeout)
+        });
     let t0 = loop {
         s.poll_control()?;
         if let Some(t0) = s.outcome.t0_ns {
@@ -461,8 +407,16 @@ fn supervise(s: &mut Session) -> Result<()> {
             s.children.stop_all(Duration::from_secs(3));
             bail!("interrupted");
         }
+        if Instant::now() > first_cycle_by {
+            bail!("the plant's first cycle was not announced within the start-up timeout");
+        }
         std::thread::sleep(Duration::from_millis(1));
     };
+    let ender = match role {
+        Some(Role::Controller) => Process::Controller,
+        _ => Process::Plant,
+    };
+    let mut end = crate::run_end::EndWatch::new(ender, s.plan.startup_timeout);
 
     let mut pending: Vec<Fault> = s.plan.faults.clone();
     pending.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
@@ -477,6 +431,9 @@ fn supervise(s: &mut Session) -> Result<()> {
         {
             let fault = pending.pop_front().expect("front exists");
             s.inject(fault, run_time_s)?;
+            if let (Action::Restart, Some(done)) = (fault.action, s.outcome.injected.last()) {
+                end.restarted(fault.process, done.pid, run_time_s);
+            }
         }
         net.step(run_time_s, &mut s.outcome.injected_net, s.plan.echo)?;
         let Session {
@@ -490,6 +447,12 @@ fn supervise(s: &mut Session) -> Result<()> {
             None => true,
         });
         s.check_children()?;
+        end.step(
+            &mut s.children,
+            &s.hellos,
+            pending.iter().copied(),
+            run_time_s,
+        )?;
         // (Judged exits only, as above.) A stopped child that ended cannot be resumed;
         // nothing is left to wait for.
         if s.children.0.iter().all(|r| r.exited.is_some()) {

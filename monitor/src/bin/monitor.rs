@@ -149,6 +149,8 @@ struct Watch {
     last_data: Instant,
     last_peer_check: Instant,
     stall_reported: bool,
+    /// The plant's node was absent at the last look.
+    plant_absent: bool,
 }
 
 impl Watch {
@@ -167,6 +169,7 @@ impl Watch {
             last_data: Instant::now(),
             last_peer_check: Instant::now(),
             stall_reported: false,
+            plant_absent: false,
         }
     }
 
@@ -219,8 +222,21 @@ impl Watch {
             return Ok(None);
         }
         self.last_peer_check = Instant::now();
-        if let PeerState::Dead(pid) = link.peer(Process::Plant)? {
-            return Ok(Some(Some(format!("plant lost: process {pid} died"))));
+        match link.peer(Process::Plant)? {
+            PeerState::Dead(pid) => {
+                return Ok(Some(Some(format!("plant lost: process {pid} died"))));
+            }
+            // A dead node is removed by the next process that leaves the run (the
+            // controller that saw it die): a plant that sent data and is gone without
+            // ending the run died.
+            // Seen at two looks: a plant ending the run meanwhile would have said so.
+            PeerState::Absent if next.is_some() && self.plant_absent => {
+                return Ok(Some(Some(
+                    "plant lost: its process ended without ending the run".to_string(),
+                )));
+            }
+            PeerState::Absent => self.plant_absent = true,
+            _ => self.plant_absent = false,
         }
         match next {
             Some(k) if !self.stall_reported => {
