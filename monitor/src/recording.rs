@@ -202,7 +202,8 @@ impl RecordingWriter {
             path: path.clone(),
             source,
         };
-        let mut file = File::create(&path).map_err(io_err)?;
+        // A new file: a segment never overwrites one of another run, nor a link.
+        let mut file = runtime::out_file::create_new(&path).map_err(io_err)?;
         let mut start = Vec::new();
         start.extend_from_slice(MAGIC);
         start.extend_from_slice(&RECORDING_FORMAT_VERSION.to_le_bytes());

@@ -234,10 +234,12 @@ impl Summary {
     /// Writes `summary.json` (pretty, trailing newline).
     pub fn write_json(&self, path: impl AsRef<Path>) -> Result<(), SummaryError> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_json_string()).map_err(|source| SummaryError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
+        runtime::out_file::write_replacing(path, self.to_json_string().as_bytes()).map_err(
+            |source| SummaryError::Io {
+                path: path.to_path_buf(),
+                source,
+            },
+        )
     }
 
     /// Reads a `summary.json` written by [`Summary::write_json`].

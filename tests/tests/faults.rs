@@ -290,9 +290,9 @@ fn twenty_sigkills_of_the_whole_run_then_a_clean_run_succeeds() {
     let _rt = realtime_lock();
     let id = run_id("kill20");
     let dir = TempDir::new("kill20");
-    let out = dir.path().to_string_lossy().into_owned();
     for round in 0..20 {
-        let running = spawn_run(&id, std::path::Path::new(&out), "30");
+        // Each round its own directory: a run never reuses another's.
+        let running = spawn_run(&id, &dir.path().join(format!("round-{round}")), "30");
         wait_for_plant(&id);
         std::thread::sleep(Duration::from_millis(50 + 10 * round));
         kill_group(running.pgid);
@@ -318,9 +318,10 @@ fn shared_memory_and_run_files_are_owner_only() {
     use std::os::unix::fs::PermissionsExt;
     let _rt = realtime_lock();
     let id = run_id("perm");
-    let dir = TempDir::new("perm");
-    let out = dir.path().to_string_lossy().into_owned();
-    let running = spawn_tolerant_run(&id, std::path::Path::new(&out), "3");
+    let base = TempDir::new("perm");
+    // A directory the run makes itself (an existing one keeps its owner's mode).
+    let out = base.path().join("out");
+    let running = spawn_tolerant_run(&id, &out, "3");
     let start = std::time::Instant::now();
     while shared_memory_of(&id)
         .iter()
@@ -341,11 +342,8 @@ fn shared_memory_and_run_files_are_owner_only() {
             continue;
         };
         let mode = meta.permissions().mode() & 0o777;
-        // iceoryx2 creates its per-prefix management counter world-accessible; it holds a
-        // 16-byte counter, no run data.
-        if path.to_string_lossy().ends_with(".global_mgmt") {
-            continue;
-        }
+        // iceoryx2 creates its per-prefix management counter world-writable; the run
+        // closes it once its node exists: it must be owner-only too.
         assert_eq!(
             mode & 0o077,
             0,
@@ -357,11 +355,11 @@ fn shared_memory_and_run_files_are_owner_only() {
     assert!(checked >= 5, "too few segments checked: {checked}");
     let output = running.wait_output(LONG);
     assert_success(&output, "the run");
-    for entry in std::fs::read_dir(dir.path()).unwrap().flatten() {
+    for entry in std::fs::read_dir(&out).unwrap().flatten() {
         let mode = entry.metadata().unwrap().permissions().mode() & 0o777;
         assert_eq!(mode & 0o077, 0, "{} is {mode:o}", entry.path().display());
     }
-    let dir_mode = std::fs::metadata(dir.path()).unwrap().permissions().mode() & 0o777;
+    let dir_mode = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
     assert_eq!(dir_mode, 0o700);
 }
 
@@ -404,6 +402,70 @@ fn hil_clean_removes_what_a_killed_run_left_and_spares_live_runs() {
         read_json(&dir_live.path().join("summary.json"))["recording"]["lost"],
         0
     );
+}
+
+/// Removes the files a test made in the iceoryx2 root when dropped (a failed test too).
+struct Fabricated(Vec<std::path::PathBuf>);
+
+impl Drop for Fabricated {
+    fn drop(&mut self) {
+        for path in self.0.iter().rev() {
+            let _ = std::fs::remove_file(path).or_else(|_| std::fs::remove_dir(path));
+        }
+    }
+}
+
+/// What a process killed while iceoryx2 made its node leaves: the node's directory
+/// (named by the node id) with its details, and the lock of a monitor token never
+/// finished. iceoryx2 lists no such node, so its clean-up of dead nodes never removes
+/// them; `hil clean` must, and say so once.
+#[test]
+fn hil_clean_removes_the_node_files_of_a_process_killed_while_it_made_its_node() {
+    use std::os::unix::fs::DirBuilderExt;
+    let id = run_id("half-node");
+    let nodes = std::path::Path::new("/tmp/iceoryx2/nodes");
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o750)
+        .create(nodes)
+        .unwrap();
+    let node_id = format!("7{:09}{:06}", std::process::id(), 424_242);
+    let node_dir = nodes.join(&node_id);
+    let details = node_dir.join(format!("hil_{id}_node.details"));
+    let lock = nodes.join(format!("hil_{id}_{node_id}.node_monitor_owner_lock"));
+    let _made = Fabricated(vec![node_dir.clone(), details.clone(), lock.clone()]);
+    std::fs::create_dir(&node_dir).unwrap();
+    std::fs::write(&details, b"node details").unwrap();
+    std::fs::write(&lock, b"").unwrap();
+    assert_eq!(
+        shared_memory_of(&id).len(),
+        2,
+        "{:?}",
+        shared_memory_of(&id)
+    );
+
+    let out = hil(&["clean", "--prefix", &id], LONG);
+    assert_success(&out, "hil clean");
+    let said = text(&out.stdout);
+    assert_eq!(
+        said.lines().collect::<Vec<_>>(),
+        [
+            format!("cleaned run {id}"),
+            "1 stale run(s) cleaned".to_string()
+        ],
+        "{said}"
+    );
+    assert!(
+        !details.exists() && !lock.exists(),
+        "left: {:?}",
+        shared_memory_of(&id)
+    );
+    assert!(!node_dir.exists(), "the node's directory is left");
+    assert_nothing_left(&id);
+
+    let again = hil(&["clean", "--prefix", &id], LONG);
+    assert_success(&again, "the second hil clean");
+    assert_eq!(text(&again.stdout).trim(), "0 stale run(s) cleaned");
 }
 
 /// Waits until no process mentions `id` (at most `within`), then asserts it.

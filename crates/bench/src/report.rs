@@ -494,7 +494,8 @@ impl BenchReport {
     pub fn write(&self, out: &Path) -> Result<()> {
         runtime::reports::write_json(&out.join("bench.json"), self)?;
         let md = self.markdown();
-        std::fs::write(out.join("bench.md"), &md).context("cannot write bench.md")?;
+        runtime::out_file::write_replacing(&out.join("bench.md"), md.as_bytes())
+            .context("cannot write bench.md")?;
         let mut curves: Vec<(String, Vec<(f64, f64)>)> = vec![
             ("shared cache line (floor)".into(), self.floor.curve.clone()),
             (

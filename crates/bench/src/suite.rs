@@ -63,6 +63,8 @@ pub(crate) fn process_run(
     let dir = out.join(name);
     let mut experiment = Experiment::new(&opts.scenario, &opts.controller, RunMode::Realtime);
     experiment.out = Some(dir.clone());
+    // A rerun into the same root replaces this run's directory whole.
+    experiment.overwrite = true;
     experiment.overrides.duration = Some(opts.duration_s);
     configure(&mut experiment);
     crate::progress(&format!("bench: {name}"));
@@ -215,7 +217,7 @@ fn median(values: &[f64]) -> f64 {
 
 /// Runs everything and writes `bench.json`, `bench.md` and `latency.png` to `opts.out`.
 pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
-    let out = run_dir::prepare_out_dir(&opts.out)?;
+    let out = run_dir::prepare_out_dir(&opts.out, run_dir::Reuse::Keep)?;
     let n = opts.round_trips;
     crate::progress(&format!("bench: baselines, {n} round trips each"));
     let baselines: Vec<LatencyResult> = vec![

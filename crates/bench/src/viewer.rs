@@ -59,7 +59,7 @@ pub fn watched_run(opts: &BenchOptions, out: &Path, name: &str) -> Result<Proces
 /// `hil bench --viewer-cost`: `repeat` pairs of runs, without and with the viewer; prints
 /// a table of the misses and latencies and returns the pairs.
 pub fn cost(opts: &BenchOptions, repeat: usize) -> Result<Vec<(ProcessRun, ProcessRun)>> {
-    let out = runner::run_dir::prepare_out_dir(&opts.out)?;
+    let out = runner::run_dir::prepare_out_dir(&opts.out, runner::run_dir::Reuse::Keep)?;
     let mut pairs = Vec::new();
     for i in 0..repeat {
         let without = process_run(opts, &out, &format!("without-viewer-{i}"), |_| {})?;

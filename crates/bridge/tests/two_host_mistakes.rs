@@ -75,7 +75,8 @@ fn a_bad_address_a_missing_peer_and_another_contract_fail_in_one_line() {
     let quick = ["--scenario", &sc, "--duration", "2", "--peer-timeout", "2"];
 
     let mut hosts = Hosts::new("badaddr");
-    let args = hosts.side_args(out.path(), true, "tcp/192.0.2.1:7447", &quick);
+    // Each run its own directory: a run never reuses another's.
+    let args = hosts.side_args(&out.path().join("badaddr"), true, "tcp/192.0.2.1:7447", &quick);
     let i = hosts.spawn_hil(true, &args);
     let line = error_line(
         &hosts.wait(i, Duration::from_secs(60), true),
@@ -86,7 +87,7 @@ fn a_bad_address_a_missing_peer_and_another_contract_fail_in_one_line() {
 
     let mut hosts = Hosts::new("nopeer");
     let endpoint = format!("tcp/{PLANT_ADDR}:{PORT}");
-    let args = hosts.side_args(out.path(), true, &endpoint, &quick);
+    let args = hosts.side_args(&out.path().join("nopeer"), true, &endpoint, &quick);
     let i = hosts.spawn_hil(true, &args);
     let line = error_line(&hosts.wait(i, Duration::from_secs(60), true), "no peer");
     assert!(
@@ -100,7 +101,7 @@ fn a_bad_address_a_missing_peer_and_another_contract_fail_in_one_line() {
         "HIL_BRIDGE_CLAIM_CONTRACT".into(),
         (ipc_types::CONTRACT_VERSION - 1).to_string(),
     ));
-    let plant = hosts.side_args(out.path(), true, &endpoint, &quick);
+    let plant = hosts.side_args(&out.path().join("contract"), true, &endpoint, &quick);
     let controller_out = TempDir::new("mistake-c");
     let controller = hosts.side_args(controller_out.path(), false, &endpoint, &quick);
     let ip = hosts.spawn_hil(true, &plant);

@@ -95,6 +95,9 @@ pub struct Experiment {
     pub mode: RunMode,
     /// Default: `runs/<run-id>/`.
     pub out: Option<PathBuf>,
+    /// Replace an earlier run in `out` (`--overwrite`); without it a non-empty `out` is
+    /// refused.
+    pub overwrite: bool,
     /// Default: date-time-pid.
     pub run_id: Option<String>,
     pub faults: Vec<Fault>,
@@ -143,6 +146,7 @@ impl Experiment {
             source: ControllerSource::Builtin,
             mode,
             out: None,
+            overwrite: false,
             run_id: None,
             faults: Vec::new(),
             knobs: Knobs::default(),
@@ -206,18 +210,31 @@ impl Experiment {
             .or_else(|| shared_id.clone())
             .unwrap_or_else(run_dir::new_run_id);
         ipc_types::services::validate_run_id(&run_id).map_err(anyhow::Error::msg)?;
-        let out = run_dir::prepare_out_dir(&self.out.clone().unwrap_or_else(|| {
-            match (&self.run_id, &shared_id) {
-                (None, Some(id)) => {
-                    PathBuf::from("runs").join(format!("{id}-{}", run_dir::new_run_id()))
-                }
-                _ => PathBuf::from("runs").join(&run_id),
-            }
-        }))?;
+        let reuse = if self.overwrite {
+            run_dir::Reuse::Overwrite
+        } else {
+            run_dir::Reuse::Refuse
+        };
+        let out = run_dir::prepare_out_dir(
+            &self
+                .out
+                .clone()
+                .unwrap_or_else(|| match (&self.run_id, &shared_id) {
+                    (None, Some(id)) => {
+                        PathBuf::from("runs").join(format!("{id}-{}", run_dir::new_run_id()))
+                    }
+                    _ => PathBuf::from("runs").join(&run_id),
+                }),
+            reuse,
+        )?;
         let scenario_file = out.join("scenario.toml");
-        std::fs::write(&scenario_file, toml::to_string(&scenario)?)
-            .with_context(|| format!("cannot write {}", scenario_file.display()))?;
-        run_dir::set_owner_only(&scenario_file)?;
+        {
+            use std::io::Write;
+            let text = toml::to_string(&scenario)?;
+            runtime::out_file::create_new(&scenario_file)
+                .and_then(|mut f| f.write_all(text.as_bytes()))
+                .with_context(|| format!("cannot write {}", scenario_file.display()))?;
+        }
 
         let mode = match self.mode {
             RunMode::Offline => {

@@ -5,9 +5,8 @@
 
 use anyhow::{Context, Result};
 use std::collections::VecDeque;
-use std::fs::{File, OpenOptions};
+use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
-use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -40,11 +39,7 @@ impl Log {
     /// Opens (appends to) `path` for a child's stderr and follows it from its current end,
     /// echoing each line to our stderr if `echo`.
     pub fn open(path: &Path, echo: bool) -> Result<(Log, File)> {
-        let file = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .mode(0o600)
-            .open(path)
+        let file = runtime::out_file::append(path)
             .with_context(|| format!("cannot open {}", path.display()))?;
         let start = file.metadata().map(|m| m.len()).unwrap_or(0);
         let tail = Arc::new(Mutex::new(VecDeque::new()));

@@ -90,9 +90,16 @@ impl NetnsPair {
     ) -> Result<()> {
         let endpoint = format!("tcp/{PLANT_ADDR}:{PORT}");
         let spawn = |name, ns: &str, tag: &str, out: &Path, role: &[&str]| -> Result<Side> {
-            std::fs::create_dir_all(out)?;
-            let log = out.join("hil.log");
-            let file = std::fs::File::create(&log)?;
+            // The side's own log goes beside its run directory: `hil run` wants that empty.
+            let log = out.with_file_name(format!(
+                "{}.hil.log",
+                out.file_name().unwrap_or_default().to_string_lossy()
+            ));
+            if let Some(parent) = log.parent() {
+                std::fs::create_dir_all(parent)?;
+            }
+            let _ = std::fs::remove_file(&log);
+            let file = runtime::out_file::create_new(&log)?;
             let child = Command::new("ip")
                 .args(["netns", "exec", ns])
                 .arg(hil)

@@ -101,6 +101,7 @@ pub struct Outcome {
 /// is waited out (1 s for a running process, 3 s for a dead one's node), not mistaken
 /// for a live run.
 pub fn claim_run_id(run_id: &str) -> Result<()> {
+    namespace::check_owned(run_id)?;
     let start = Instant::now();
     loop {
         let alive: Vec<_> = namespace::list_nodes(run_id)?

@@ -5,14 +5,16 @@
 //!   controller's serving loop; each written once, generic over the transport.
 //! - [`transport`]: how a cycle's messages travel: iceoryx2 (between processes or
 //!   threads), direct calls (in one thread), a Unix socket (a baseline).
-//! - [`link`], [`namespace`]: the iceoryx2 wiring (node, ports, QoS) and a run's
-//!   namespace (prefix, nodes alive or dead, files, cleanup).
+//! - [`link`], [`namespace`], [`run_files`]: the iceoryx2 wiring (node, ports, QoS), a
+//!   run's namespace (prefix, nodes alive or dead, cleanup) and its files (whose run,
+//!   whose user); [`stall_guard`]: a bound on iceoryx2 calls that could wait forever.
 //! - [`wait`]: how a process waits for the sample it needs next (event, spin, hybrid);
 //!   [`margin`]: how early it wakes before a sample or tick is due (adaptive).
 //! - [`clock`], [`realtime`]: `CLOCK_MONOTONIC` time, absolute sleeps, pinning,
 //!   SCHED_FIFO, mlockall, PM QoS.
 //! - [`timing`]: the cycle timing accounting (latency histogram, misses).
-//! - [`reports`]: the typed side files a process leaves in the run directory.
+//! - [`reports`]: the typed side files a process leaves in the run directory;
+//!   [`out_file`]: how every file of a run directory is created (never through a link).
 //! - [`cli`], [`termination`]: the arguments the process binaries share, their exit path.
 //! - [`two_host`]: what the two hosts of a two-host run share (bridge command line, keys,
 //!   the bridge's report).
@@ -35,9 +37,12 @@ pub mod link;
 pub mod margin;
 pub mod namespace;
 pub mod node;
+pub mod out_file;
 pub mod realtime;
 pub mod reports;
+pub mod run_files;
 pub mod schedule;
+pub mod stall_guard;
 pub mod termination;
 pub mod timing;
 pub mod transport;

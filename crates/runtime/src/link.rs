@@ -5,7 +5,8 @@
 //! (a benchmark row).
 
 use crate::namespace::{self, PeerState};
-use crate::termination;
+use crate::stall_guard::StallGuard;
+use crate::{run_files, termination};
 use anyhow::{Result, anyhow, bail};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -69,16 +70,23 @@ on_topic!(State => State, Torque => Torque, Truth => Truth, Telemetry => Telemet
 /// One process's (or thread's) connection to a run.
 pub struct Link<S: Service = Ipc> {
     run_id: String,
+    /// The run's iceoryx2 namespace on this host ([`namespace::local_id`]).
+    local_id: String,
     delivery: Delivery,
     node: Node<S>,
 }
 
 impl Link<Ipc> {
-    /// Creates this process's node in the run's namespace, after removing resources that
-    /// dead processes of an earlier, killed run left behind.
+    /// Creates this process's node in the run's namespace, after refusing a namespace
+    /// with another user's files in it and removing resources that dead processes of an
+    /// earlier, killed run left behind. The run's shared memory is then closed to other
+    /// users (iceoryx2 leaves one file writable by everyone).
     pub fn open(run_id: &str, process: Process, delivery: Delivery) -> Result<Link> {
+        namespace::check_owned(run_id)?;
         namespace::remove_dead_nodes(run_id)?;
-        Link::open_as(run_id, process, delivery)
+        let link = Link::open_as(run_id, process, delivery)?;
+        run_files::close_to_others(&link.local_id)?;
+        Ok(link)
     }
 
     /// Whether a peer process's node is alive, dead (killed without cleanup) or absent.
@@ -91,7 +99,12 @@ impl<S: Service> Link<S> {
     /// A node of flavour `S` in the run's namespace.
     pub fn open_as(run_id: &str, process: Process, delivery: Delivery) -> Result<Link<S>> {
         let config = namespace::run_config(run_id)?;
+        let local_id = namespace::local_id(run_id)?;
         let name = NodeName::new(process.as_str()).map_err(|e| anyhow!("bad node name: {e:?}"))?;
+        let _bound = StallGuard::arm(
+            format!("creating the iceoryx2 node of {process} in run `{run_id}`"),
+            &local_id,
+        );
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
@@ -101,6 +114,7 @@ impl<S: Service> Link<S> {
             .map_err(|e| anyhow!("cannot create iceoryx2 node for {process}: {e:?}"))?;
         Ok(Link {
             run_id: run_id.to_string(),
+            local_id,
             delivery,
             node,
         })
@@ -125,6 +139,10 @@ impl<S: Service> Link<S> {
     /// asks for the same settings, so whoever comes first creates it.
     pub fn service<T: Message>(&self) -> Result<PubSubFactory<S, T, ()>> {
         let name = self.service_name(T::TOPIC.as_str())?;
+        let _bound = StallGuard::arm(
+            format!("opening service {} of run `{}`", name.as_str(), self.run_id),
+            &self.local_id,
+        );
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
@@ -168,6 +186,14 @@ impl<S: Service> Link<S> {
         wake: Wake,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>> {
         let name = self.service_name(wake.as_str())?;
+        let _bound = StallGuard::arm(
+            format!(
+                "opening event service {} of run `{}`",
+                name.as_str(),
+                self.run_id
+            ),
+            &self.local_id,
+        );
         self.node
             .service_builder(&name)
             .event()

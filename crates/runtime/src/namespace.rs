@@ -3,6 +3,7 @@
 //! `/tmp/iceoryx2`. What lets a killed run be cleaned up without touching a live one.
 
 use crate::link::Ipc;
+use crate::run_files;
 use anyhow::{Result, anyhow, bail};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
@@ -29,6 +30,7 @@ pub fn local_id(run_id: &str) -> Result<String> {
         _ => run_id.to_string(),
     };
     services::validate_run_id(&id).map_err(|e| anyhow!(e))?;
+    run_files::check_run_id(&id)?;
     Ok(id)
 }
 
@@ -41,6 +43,12 @@ pub fn run_config(run_id: &str) -> Result<Config> {
     let mut config = Config::default();
     config.global.prefix = FileName::new(services::run_prefix(&id).as_bytes())
         .map_err(|e| anyhow!("run id `{run_id}` does not make a valid file prefix: {e:?}"))?;
+    if std::env::var_os(run_files::ROOT_ENV).is_some() {
+        let root = run_files::iceoryx_root();
+        let path = iceoryx2::prelude::Path::new(root.as_os_str().as_encoded_bytes())
+            .map_err(|e| anyhow!("{}={}: {e:?}", run_files::ROOT_ENV, root.display()))?;
+        config.global.set_root_path(&path);
+    }
     Ok(config)
 }
 
@@ -80,10 +88,10 @@ pub fn list_nodes(run_id: &str) -> Result<Vec<NodeInfo>> {
 /// second local user is refused, and is told whose it is.
 fn cannot_list_nodes(e: impl std::fmt::Debug) -> anyhow::Error {
     let error = format!("{e:?}");
-    let dir = std::path::Path::new("/tmp/iceoryx2");
-    match std::fs::metadata(dir) {
+    let dir = run_files::iceoryx_root();
+    match std::fs::metadata(&dir) {
         Ok(meta) if error.contains("InsufficientPermissions") => {
-            anyhow!("{}", permission_hint(dir, &meta, &error))
+            anyhow!("{}", permission_hint(&dir, &meta, &error))
         }
         _ => anyhow!("cannot list iceoryx2 nodes: {error}"),
     }
@@ -130,93 +138,111 @@ pub fn remove_dead_nodes(run_id: &str) -> Result<usize> {
     Ok(count)
 }
 
-/// Every file of a run in `/dev/shm` and `/tmp/iceoryx2` (empty once a run has ended
-/// cleanly or its leftovers were removed).
+/// Every file of a run in `/dev/shm` and the iceoryx2 root (empty once a run has ended
+/// cleanly or its leftovers were removed); the files of no other run id.
 pub fn run_files(run_id: &str) -> Vec<std::path::PathBuf> {
-    fn collect(dir: &std::path::Path, prefix: &str, found: &mut Vec<std::path::PathBuf>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for entry in entries.flatten() {
-            let path = entry.path();
-            if path.is_dir() {
-                collect(&path, prefix, found);
-            } else if entry.file_name().to_string_lossy().starts_with(prefix) {
-                found.push(path);
-            }
-        }
-    }
-    let prefix = services::run_prefix(&local_id(run_id).unwrap_or_else(|_| run_id.to_string()));
-    let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        collect(std::path::Path::new(dir), &prefix, &mut found);
-    }
-    found
+    run_files::files_of(&local_id(run_id).unwrap_or_else(|_| run_id.to_string()))
 }
 
-/// The run id in the name of one of a run's files: `hil_<id>_<40-hex hash>_...` for
-/// service and management files, `hil_<id>_<node id>.<suffix>` for node files.
-fn run_id_of_file(name: &str) -> Option<&str> {
-    let rest = name.strip_prefix("hil_")?;
-    for (i, _) in rest.match_indices('_') {
-        let tail = &rest.as_bytes()[i + 1..];
-        if tail.len() > 40 && tail[40] == b'_' && tail[..40].iter().all(u8::is_ascii_hexdigit) {
-            return Some(&rest[..i]);
-        }
-    }
-    // Node files: the last `_` followed by decimal digits up to a `.`.
-    rest.match_indices('_').rev().find_map(|(i, _)| {
-        let digits = rest[i + 1..].split('.').next()?;
-        (!digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())).then(|| &rest[..i])
-    })
-}
-
-/// Run ids that have files in `/dev/shm` or `/tmp/iceoryx2` (live runs and leftovers).
+/// Run ids that have files in `/dev/shm` or the iceoryx2 root (live runs and leftovers).
 pub fn runs_with_files() -> Vec<String> {
-    let mut ids = std::collections::BTreeSet::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
-        for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if let Some(id) = run_id_of_file(&name)
-                && services::validate_run_id(id).is_ok()
-            {
-                ids.insert(id.to_string());
-            }
-        }
-    }
-    ids.into_iter().collect()
+    run_files::namespaces_with_files()
 }
 
-/// Removes what runs whose processes are all gone left behind (killed runs). Runs with
-/// a live process are left alone. Returns the run ids cleaned.
-pub fn clean_stale_runs(filter: impl Fn(&str) -> bool) -> Result<Vec<String>> {
-    let mut cleaned = Vec::new();
+/// Refuses run `run_id` when another user owns its files or the iceoryx2 root.
+pub fn check_owned(run_id: &str) -> Result<()> {
+    run_files::check_owned(&local_id(run_id)?)
+}
+
+/// What `hil clean` did: the runs whose files are all gone now, and the runs that kept
+/// some (each path with the reason it stayed).
+#[derive(Debug, Default)]
+pub struct CleanReport {
+    pub cleaned: Vec<String>,
+    pub failed: Vec<(String, Vec<(std::path::PathBuf, String)>)>,
+}
+
+/// Removes what runs whose processes are all gone left behind (killed runs), down to the
+/// node directories of a process killed while it made its node, which iceoryx2 does not
+/// recognise as a node. A run with a live process (a live node, or a process with the
+/// run id on its command line) is left alone.
+pub fn clean_stale_runs(filter: impl Fn(&str) -> bool) -> Result<CleanReport> {
+    let mut report = CleanReport::default();
     for id in runs_with_files().into_iter().filter(|id| filter(id)) {
-        if list_nodes(&id)?
-            .iter()
-            .any(|n| n.alive && process_running(n.pid))
-        {
+        let live = |id: &str| -> Result<bool> {
+            Ok(list_nodes(id)?
+                .iter()
+                .any(|n| n.alive && process_running(n.pid))
+                || process_with_argument(id))
+        };
+        if live(&id)? {
             continue;
         }
         remove_dead_nodes(&id)?;
         remove_run_files(&id)?;
-        cleaned.push(id);
+        let mut failed = if live(&id)? {
+            Vec::new()
+        } else {
+            run_files::remove_all(&id)
+        };
+        for path in run_files::files_of(&id) {
+            if !failed.iter().any(|(p, _)| *p == path) {
+                failed.push((path, "still there".to_string()));
+            }
+        }
+        if failed.is_empty() {
+            report.cleaned.push(id);
+        } else {
+            report.failed.push((id, failed));
+        }
     }
-    Ok(cleaned)
+    Ok(report)
+}
+
+/// Whether a running process has namespace `local_id`'s run id as one whole argument of
+/// its command line (every process of a run has its run id there; a two-host side's
+/// namespace is the run id and its host tag, [`local_id`]).
+fn process_with_argument(local_id: &str) -> bool {
+    let is_run_id = |arg: &[u8]| {
+        let Ok(arg) = std::str::from_utf8(arg) else {
+            return false;
+        };
+        !arg.is_empty()
+            && (arg == local_id
+                || local_id
+                    .strip_prefix(arg)
+                    .and_then(|rest| rest.strip_prefix('_'))
+                    .is_some_and(|tag| {
+                        (1..=8).contains(&tag.len())
+                            && tag.bytes().all(|b| b.is_ascii_alphanumeric())
+                    }))
+    };
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return false;
+    };
+    entries.flatten().any(|entry| {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            return false;
+        };
+        pid != std::process::id()
+            && std::fs::read(entry.path().join("cmdline"))
+                .is_ok_and(|cmdline| cmdline.split(|b| *b == 0).any(is_run_id))
+            && process_running(pid)
+    })
 }
 
 /// Once no node of a run is left, removes the run's remaining files in `/dev/shm` (the
-/// per-prefix management counter iceoryx2 keeps after every port is gone). Returns the
-/// paths removed; does nothing while any node of the run exists.
+/// per-prefix management counter iceoryx2 keeps after every port is gone), and no other
+/// run's. Returns the paths removed; does nothing while any node of the run exists.
 pub fn remove_run_files(run_id: &str) -> Result<Vec<std::path::PathBuf>> {
     if !list_nodes(run_id)?.is_empty() {
         return Ok(Vec::new());
     }
-    let prefix = services::run_prefix(&local_id(run_id)?);
+    let id = local_id(run_id)?;
     let mut removed = Vec::new();
-    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+    if let Ok(entries) = std::fs::read_dir(run_files::SHM_DIR) {
         for entry in entries.flatten() {
-            if entry.file_name().to_string_lossy().starts_with(&prefix)
+            if run_files::is_of_run(&entry.file_name().to_string_lossy(), &id)
                 && std::fs::remove_file(entry.path()).is_ok()
             {
                 removed.push(entry.path());
@@ -251,7 +277,7 @@ pub fn peer(run_id: &str, process: ipc_types::messages::Process) -> Result<PeerS
 
 #[cfg(test)]
 mod tests {
-    use super::{permission_hint, run_id_of_file};
+    use super::permission_hint;
 
     #[test]
     fn a_refused_listing_names_the_directory_its_owner_and_mode() {
@@ -268,24 +294,5 @@ mod tests {
             "{hint}"
         );
         assert!(hint.contains("InsufficientPermissions"), "{hint}");
-    }
-
-    #[test]
-    fn run_ids_are_read_from_every_kind_of_file_name() {
-        let hash = "9204dd183d1c4d8e1ff592a30766ffa6765aa8b5";
-        assert_eq!(
-            run_id_of_file(&format!("hil_r-1_{hash}_node.0_10_0.global_mgmt")),
-            Some("r-1")
-        );
-        assert_eq!(
-            run_id_of_file(&format!("hil_a_b_{hash}_1584565315.data")),
-            Some("a_b")
-        );
-        assert_eq!(
-            run_id_of_file("hil_t-x-1-2_7526675645277290117417356233367.node_monitor"),
-            Some("t-x-1-2")
-        );
-        assert_eq!(run_id_of_file("iox2_something"), None);
-        assert_eq!(run_id_of_file("hil_nodigits_abc.node"), None);
     }
 }

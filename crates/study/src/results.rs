@@ -187,7 +187,7 @@ pub fn execute(opts: &Options) -> Result<Written> {
     if scenarios.is_empty() {
         bail!("--scenarios: no scenario given");
     }
-    let out = run_dir::prepare_out_dir(&opts.out)?;
+    let out = run_dir::prepare_out_dir(&opts.out, run_dir::Reuse::Keep)?;
     let overlay = overlay_controllers(&opts.controllers);
 
     let mut results = Vec::new();
@@ -203,7 +203,6 @@ pub fn execute(opts: &Options) -> Result<Written> {
         let path = out.join(&file);
         let title = format!("{} at {TABLE_RATE_HZ} Hz: {}", s.name, overlay.join(", "));
         monitor::plot_overlay(&series, &path, &title)?;
-        run_dir::set_owner_only(&path)?;
         figures.push(path);
         figure_names.push((s.name.clone(), file));
         results.push(result);
@@ -233,6 +232,6 @@ pub fn execute(opts: &Options) -> Result<Written> {
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    run_dir::set_owner_only(path)
+    runtime::out_file::write_replacing(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }

@@ -192,16 +192,22 @@ pub(crate) fn draw_grid(
         path: path.to_path_buf(),
         reason,
     };
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| draw_err(e.to_string()))?;
-    let body = root
-        .titled(title, (FONT, 26))
-        .map_err(|e| draw_err(e.to_string()))?;
-    let areas = body.split_evenly(grid);
-    for (i, area) in areas.iter().enumerate() {
-        panel(i / grid.1, i % grid.1, area).map_err(draw_err)?;
+    // The plotting library opens the path itself: it draws into a fresh private
+    // directory, and the finished image is renamed into the run directory.
+    let staged = runtime::out_file::Staged::new(path).map_err(|e| draw_err(e.to_string()))?;
+    {
+        let root = BitMapBackend::new(staged.path(), size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_err(e.to_string()))?;
+        let body = root
+            .titled(title, (FONT, 26))
+            .map_err(|e| draw_err(e.to_string()))?;
+        let areas = body.split_evenly(grid);
+        for (i, area) in areas.iter().enumerate() {
+            panel(i / grid.1, i % grid.1, area).map_err(draw_err)?;
+        }
+        root.present().map_err(|e| draw_err(e.to_string()))?;
     }
-    root.present().map_err(|e| draw_err(e.to_string()))
+    staged.commit().map_err(|e| draw_err(e.to_string()))
 }
 
 pub(crate) fn require_dof(dof: usize, path: &Path) -> Result<(), FigureError> {

@@ -94,7 +94,7 @@ fn check_writable(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output directory {}", dir.display()))?;
     let probe = dir.join(".plant-write-test");
-    std::fs::write(&probe, b"")
+    runtime::out_file::create_new(&probe)
         .with_context(|| format!("output directory {} is not writable", dir.display()))?;
     let _ = std::fs::remove_file(probe);
     Ok(())

@@ -50,9 +50,12 @@ pub struct RunCommand {
     /// deadlines the plant holds the last torque before it brakes.
     #[arg(long)]
     pub hold_misses: Option<u32>,
-    /// Output directory (default: runs/<run-id>/).
+    /// Output directory (default: runs/<run-id>/); must be new or empty.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace the earlier run in a non-empty --out (its files only; nothing else).
+    #[arg(long)]
+    pub overwrite: bool,
     /// Run id: the namespace of the run's shared-memory services (default: date-time-pid).
     #[arg(long)]
     pub run_id: Option<String>,
@@ -157,6 +160,7 @@ impl RunCommand {
             hold_misses: self.hold_misses,
         };
         e.out = self.out.clone();
+        e.overwrite = self.overwrite;
         e.run_id = self.run_id.clone();
         e.faults = self
             .faults

@@ -120,7 +120,7 @@ impl SoakCommand {
     pub fn execute(self) -> Result<()> {
         let seed = self.seed.unwrap_or_else(|| runtime::clock::now_ns() | 1);
         let mut rng = Rng(seed);
-        let root = run_dir::prepare_out_dir(&self.out)?;
+        let root = run_dir::prepare_out_dir(&self.out, run_dir::Reuse::Keep)?;
         let mut report = SoakReport {
             seed,
             runs: self.runs,
@@ -144,6 +144,8 @@ impl SoakCommand {
             experiment.run_id = Some(run_id.clone());
             experiment.overrides.duration = Some(self.duration);
             experiment.out = Some(dir.clone());
+            // A rerun into the same root replaces this run's directory whole.
+            experiment.overwrite = true;
             experiment.faults = schedule
                 .iter()
                 .map(|f| f.parse::<Fault>())
