@@ -5,6 +5,7 @@
 //! recording and the figures' sample are therefore one piece of code for both, and a
 //! lockstep run's numbers equal the in-process run's by construction.
 
+use crate::figures::FigureSample;
 use crate::join::Joiner;
 use crate::{CycleRecord, LatencyHistogram, MetricsAccumulator, RecordItem, RecordingWriter};
 use ipc_types::messages::{Event, EventRecord, State, Telemetry, Torque, Truth, cycle_flags};
@@ -12,17 +13,15 @@ use runtime::timing::CycleTiming;
 use runtime::transport::Tap;
 use scenario::Scenario;
 
-/// Points kept for the figures when not every record is kept (the recording has all).
-const FIGURE_POINTS: u64 = 20_000;
 /// Events kept in memory for the summary (the recording has all).
-const MAX_EVENTS: usize = 100_000;
+pub const MAX_EVENTS: usize = 100_000;
 
 /// Which records the recorder keeps in memory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Keep {
     /// Every record (an in-process run that returns them).
     All,
-    /// About 20 000, evenly spaced, for the figures.
+    /// A bounded, evenly spaced sample for the figures ([`FigureSample`]).
     ForFigures,
 }
 
@@ -40,8 +39,7 @@ pub struct Recorder {
 /// Where joined cycles go: metrics, the kept records, the recording, the live view.
 struct Sink {
     metrics: MetricsAccumulator,
-    records: Vec<CycleRecord>,
-    decimation: u64,
+    records: FigureSample,
     writer: Option<RecordingWriter>,
     last_abs_e1: Vec<f64>,
     /// Every cycle's latency (the kept records are only a sample).
@@ -59,9 +57,7 @@ impl Sink {
         for (j, e) in self.last_abs_e1.iter_mut().enumerate() {
             *e = record.e1[j].abs();
         }
-        if record.cycle.is_multiple_of(self.decimation) {
-            self.records.push(*record);
-        }
+        self.records.push(record);
         if let Some(writer) = &mut self.writer {
             let _ = writer.send(RecordItem::Cycle(*record));
         }
@@ -73,17 +69,16 @@ impl Recorder {
     /// `lag` cycles further (`u64::MAX`: never, as lockstep must).
     pub fn new(scenario: &Scenario, lag: u64, keep: Keep, writer: Option<RecordingWriter>) -> Self {
         let dof = scenario.dof();
-        let decimation = match keep {
-            Keep::All => 1,
-            Keep::ForFigures => (scenario.cycles() / FIGURE_POINTS).max(1),
+        let records = match keep {
+            Keep::All => FigureSample::every(),
+            Keep::ForFigures => FigureSample::for_run(scenario.cycles()),
         };
         Recorder {
             joiner: Joiner::new(dof, &scenario.controller.reference, lag),
             timing: CycleTiming::new(),
             sink: Sink {
                 metrics: MetricsAccumulator::new(dof, scenario.run.duration_s),
-                records: Vec::new(),
-                decimation,
+                records,
                 writer,
                 last_abs_e1: vec![0.0; dof],
                 latency: LatencyHistogram::new(),
@@ -135,7 +130,31 @@ impl Recorder {
     }
 
     pub fn records(&self) -> &[CycleRecord] {
-        &self.sink.records
+        self.sink.records.records()
+    }
+
+    /// Samples lost so far: gaps in the streams, and the cycles taken that the
+    /// recording does not hold (dropped, or lost when its writer failed).
+    pub fn lost(&self) -> u64 {
+        self.joiner.lost() + self.cycles_not_recorded()
+    }
+
+    /// Cycles taken that the recording does not hold (see
+    /// [`RecordingWriter::cycles_not_recorded`]).
+    pub fn cycles_not_recorded(&self) -> u64 {
+        self.sink
+            .writer
+            .as_ref()
+            .map_or(0, RecordingWriter::cycles_not_recorded)
+    }
+
+    /// The recording's writer has stopped (an I/O error): the rest of the run is not
+    /// recorded.
+    pub fn recording_stopped(&self) -> bool {
+        self.sink
+            .writer
+            .as_ref()
+            .is_some_and(RecordingWriter::failed)
     }
 
     pub fn events(&self) -> &[EventRecord] {
@@ -154,7 +173,7 @@ impl Recorder {
 
     /// Ends the recorder: the records it kept and its recording writer (to finish).
     pub fn into_parts(self) -> (Vec<CycleRecord>, Option<RecordingWriter>) {
-        (self.sink.records, self.sink.writer)
+        (self.sink.records.into_records(), self.sink.writer)
     }
 }
 
@@ -193,5 +212,79 @@ impl Tap for Recorder {
         if self.events.len() < MAX_EVENTS {
             self.events.push(record);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::{RecordingHeader, RecordingWriter, WriteLimit};
+    use crate::{MAX_DOF, status_line};
+    use std::time::{Duration, Instant};
+
+    fn one_link() -> Scenario {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/one_link.toml");
+        Scenario::load(path).unwrap()
+    }
+
+    fn feed(recorder: &mut Recorder, k: u64) {
+        let t = k as f64 * 1e-3;
+        let state = State {
+            seq: k,
+            t,
+            dof: 1,
+            ..Default::default()
+        };
+        let truth = Truth {
+            seq: k,
+            t,
+            dof: 1,
+            applied_u: [1.0; MAX_DOF],
+            ..Default::default()
+        };
+        let telemetry = Telemetry {
+            seq: k,
+            t,
+            count: k,
+            controller_id: 1,
+            dof: 1,
+            ..Default::default()
+        };
+        recorder.state(&state);
+        recorder.telemetry(&telemetry);
+        recorder.truth(&truth);
+    }
+
+    /// Regression: after the recording's disk filled, the live line went on saying
+    /// "lost 0": it counted only the streams' gaps, not the cycles the recording lost.
+    #[test]
+    fn the_live_line_counts_the_cycles_a_failed_recording_lost() {
+        let scenario = one_link();
+        let header = RecordingHeader::new(&scenario, "smdob", "lockstep", 0, "live-lost");
+        let sink = WriteLimit::new(std::io::sink(), 100_000);
+        let writer = RecordingWriter::spawn_into("full.bin".into(), sink, header, 1 << 16).unwrap();
+        let mut recorder = Recorder::new(&scenario, u64::MAX, Keep::ForFigures, Some(writer));
+        let taken = 5000;
+        for k in 0..taken {
+            feed(&mut recorder, k);
+            recorder.drain();
+        }
+        let give_up = Instant::now() + Duration::from_secs(30);
+        while !recorder.recording_stopped() && Instant::now() < give_up {
+            std::thread::sleep(Duration::from_millis(5));
+            recorder.drain();
+        }
+        assert!(recorder.recording_stopped());
+        assert_eq!(recorder.joiner().lost(), 0, "no gap in the streams");
+        let lost = recorder.lost();
+        let (_, writer) = recorder.into_parts();
+        let written = writer.unwrap().finish().unwrap_err().stats.cycles;
+        assert!(written > 0 && written < taken, "{written}");
+        assert_eq!(lost, taken - written);
+        let line = status_line(5.0, 10.0, &[0.0], None, 0, lost, true);
+        assert!(
+            line.ends_with(&format!("lost {lost}  RECORDING STOPPED")),
+            "{line}"
+        );
     }
 }

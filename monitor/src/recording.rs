@@ -7,18 +7,24 @@
 //! [`RecordingHeader`] (`recording/header.rs`), every later one a [`RecordItem`]; a
 //! segment that ended cleanly ends with [`RecordItem::End`]. A file cut short (monitor
 //! killed mid-write) reads up to its last whole frame; a damaged one reports where the
-//! damage is and recovers every intact frame around it (`recording/read.rs`).
+//! damage is and recovers every intact frame around it (`recording/stream.rs` reads a
+//! segment frame by frame, `recording/read.rs` a run).
 
 mod frame;
 mod header;
+mod limit;
 mod read;
+mod stream;
 #[cfg(test)]
 mod tests;
 
 pub use header::{Host, RecordingHeader};
+pub use limit::{WRITE_LIMIT_ENV, WriteLimit, write_limit_from_env};
 pub use read::{
-    Damage, Recording, RunRecording, read_recording, read_recording_status, read_run, read_segments,
+    Damage, Recording, RunReader, SegmentSummary, read_recording, read_recording_status,
+    read_segments,
 };
+pub use stream::{SegmentReader, SegmentStatus};
 
 use crate::record::{CycleRecord, EventRecord};
 use crossbeam::channel::{self, Receiver, Sender, TrySendError};
@@ -26,6 +32,8 @@ use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -128,6 +136,16 @@ impl SegmentEnd {
 #[error("recording channel full: item dropped")]
 pub struct Full;
 
+/// The writer thread stopped before the end (an I/O error: a full disk, say): what it
+/// had written, and why it stopped.
+#[derive(Debug, thiserror::Error)]
+#[error("{error}")]
+pub struct WriterFailed {
+    pub stats: RecordingStats,
+    #[source]
+    pub error: RecordingError,
+}
+
 /// What the writer thread wrote.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RecordingStats {
@@ -168,7 +186,7 @@ pub struct RecordingWriter {
     /// Written blocks' buffers, back from the writer thread for reuse (a fresh buffer
     /// per block would fault in and zero new pages every few hundred cycles).
     spare: Receiver<Vec<u8>>,
-    handle: Option<JoinHandle<Result<RecordingStats, RecordingError>>>,
+    handle: Option<JoinHandle<(RecordingStats, Option<RecordingError>)>>,
     pending: Block,
     /// Items the writer may be behind by before items are dropped.
     capacity: u64,
@@ -177,6 +195,12 @@ pub struct RecordingWriter {
     /// Payload scratch (reused: no allocation per item).
     payload: Vec<u8>,
     dropped: u64,
+    /// Cycles among the dropped items.
+    dropped_cycles: u64,
+    /// Cycles accepted (queued for the writer thread).
+    accepted_cycles: u64,
+    /// Cycles the writer thread has written (it counts them as it writes).
+    written_cycles: Arc<AtomicU64>,
     /// An item that could not be encoded (reported by `finish`).
     error: Option<RecordingError>,
     path: PathBuf,
@@ -198,11 +222,24 @@ impl RecordingWriter {
                 expected: RECORDING_FORMAT_VERSION,
             });
         }
+        let file = File::create(&path).map_err(|source| RecordingError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Self::spawn_into(path, file, header, capacity)
+    }
+
+    /// [`spawn`](Self::spawn) writing to `file` (`path` names it in errors).
+    pub fn spawn_into(
+        path: PathBuf,
+        mut file: impl Write + Send + 'static,
+        header: RecordingHeader,
+        capacity: usize,
+    ) -> Result<RecordingWriter, RecordingError> {
         let io_err = |source| RecordingError::Io {
             path: path.clone(),
             source,
         };
-        let mut file = File::create(&path).map_err(io_err)?;
         let mut start = Vec::new();
         start.extend_from_slice(MAGIC);
         start.extend_from_slice(&RECORDING_FORMAT_VERSION.to_le_bytes());
@@ -217,9 +254,11 @@ impl RecordingWriter {
         let (spare_tx, spare) = channel::bounded(blocks + 1);
         let bytes = start.len() as u64;
         let thread_path = path.clone();
+        let written_cycles = Arc::new(AtomicU64::new(0));
+        let written = Arc::clone(&written_cycles);
         let handle = std::thread::Builder::new()
             .name("recording-writer".into())
-            .spawn(move || write_loop(rx, spare_tx, file, bytes, thread_path))
+            .spawn(move || write_loop(rx, spare_tx, file, bytes, thread_path, written))
             .map_err(|source| RecordingError::Io {
                 path: PathBuf::from("<writer thread>"),
                 source,
@@ -233,6 +272,9 @@ impl RecordingWriter {
             block_items,
             payload,
             dropped: 0,
+            dropped_cycles: 0,
+            accepted_cycles: 0,
+            written_cycles,
             error: None,
             path,
         })
@@ -242,14 +284,13 @@ impl RecordingWriter {
     /// writer thread is behind; once it is `capacity` items behind, the item is dropped
     /// and counted.
     pub fn send(&mut self, item: RecordItem) -> Result<(), Full> {
-        if self.pending.items() >= self.capacity && !self.hand_off() {
+        let cycle = u64::from(matches!(item, RecordItem::Cycle(_)));
+        if (self.pending.items() >= self.capacity && !self.hand_off()) || !self.encode(&item) {
             self.dropped += 1;
+            self.dropped_cycles += cycle;
             return Err(Full);
         }
-        if !self.encode(&item) {
-            self.dropped += 1;
-            return Err(Full);
-        }
+        self.accepted_cycles += cycle;
         self.pending.since.get_or_insert_with(Instant::now);
         match item {
             RecordItem::Cycle(_) => self.pending.cycles += 1,
@@ -294,10 +335,22 @@ impl RecordingWriter {
                 false
             }
             Err(TrySendError::Disconnected(block)) => {
-                self.dropped += block.items();
+                self.count_lost(&block);
                 true
             }
         }
+    }
+
+    /// A block the writer thread will never write.
+    fn count_lost(&mut self, block: &Block) {
+        self.dropped += block.items();
+        self.dropped_cycles += block.cycles;
+        self.accepted_cycles -= block.cycles;
+    }
+
+    /// The file written.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// Items dropped so far.
@@ -305,15 +358,34 @@ impl RecordingWriter {
         self.dropped
     }
 
+    /// The writer thread has stopped before the end (an I/O error, which
+    /// [`finish`](Self::finish) reports): nothing more reaches the file.
+    pub fn failed(&self) -> bool {
+        self.handle.as_ref().is_none_or(|h| h.is_finished())
+    }
+
+    /// Cycles offered to the writer that are not (and, if it failed, will not be) in
+    /// the file: those dropped, and once the writer thread has failed, every one it did
+    /// not write.
+    pub fn cycles_not_recorded(&self) -> u64 {
+        let queued = if self.failed() {
+            let written = self.written_cycles.load(Ordering::Relaxed);
+            self.accepted_cycles.saturating_sub(written)
+        } else {
+            0
+        };
+        self.dropped_cycles + queued
+    }
+
     /// Hands off what is pending, closes the channel, lets the thread write everything
     /// queued, and joins.
-    pub fn finish(mut self) -> Result<RecordingStats, RecordingError> {
+    pub fn finish(mut self) -> Result<RecordingStats, WriterFailed> {
         self.join()
     }
 
     /// [`finish`](Self::finish) after ending the segment with `end` (waiting for room in
     /// the channel: the end must not be dropped). `end.dropped` is filled in here.
-    pub fn finish_with(mut self, mut end: SegmentEnd) -> Result<RecordingStats, RecordingError> {
+    pub fn finish_with(mut self, mut end: SegmentEnd) -> Result<RecordingStats, WriterFailed> {
         end.dropped = self.dropped;
         self.encode(&RecordItem::End(end));
         self.join()
@@ -326,7 +398,7 @@ impl RecordingWriter {
         encoded.map_err(|e| self.error.get_or_insert(e)).is_ok()
     }
 
-    fn join(&mut self) -> Result<RecordingStats, RecordingError> {
+    fn join(&mut self) -> Result<RecordingStats, WriterFailed> {
         if let Some(tx) = self.tx.take() {
             let block = std::mem::take(&mut self.pending);
             // Waits for room: what is pending at the end is never dropped. A writer
@@ -334,18 +406,22 @@ impl RecordingWriter {
             if !block.bytes.is_empty()
                 && let Err(channel::SendError(block)) = tx.send(block)
             {
-                self.dropped += block.items();
+                self.count_lost(&block);
             }
         }
         let handle = self.handle.take().expect("joined once");
-        let mut stats = handle
-            .join()
-            .map_err(|_| RecordingError::WriterPanicked)??;
-        if let Some(e) = self.error.take() {
-            return Err(e);
-        }
+        let (mut stats, error) = match handle.join() {
+            Ok((stats, error)) => (stats, error),
+            Err(_) => (
+                RecordingStats::default(),
+                Some(RecordingError::WriterPanicked),
+            ),
+        };
         stats.dropped = self.dropped;
-        Ok(stats)
+        match error.or(self.error.take()) {
+            Some(error) => Err(WriterFailed { stats, error }),
+            None => Ok(stats),
+        }
     }
 }
 
@@ -378,30 +454,32 @@ fn encode_frame<T: Serialize>(
 }
 
 /// The writer thread: writes each block as it comes, so that what the caller handed
-/// off is in the file (the page cache) at once.
+/// off is in the file (the page cache) at once. It stops at the first write that fails,
+/// with what it wrote up to the failing block.
 fn write_loop(
     rx: Receiver<Block>,
     spare: Sender<Vec<u8>>,
-    mut file: File,
+    mut file: impl Write,
     header_bytes: u64,
     path: PathBuf,
-) -> Result<RecordingStats, RecordingError> {
+    written_cycles: Arc<AtomicU64>,
+) -> (RecordingStats, Option<RecordingError>) {
     let mut stats = RecordingStats {
         bytes: header_bytes,
         ..RecordingStats::default()
     };
     for block in rx {
-        file.write_all(&block.bytes)
-            .map_err(|source| RecordingError::Io {
-                path: path.clone(),
-                source,
-            })?;
+        if let Err(source) = file.write_all(&block.bytes) {
+            let path = path.clone();
+            return (stats, Some(RecordingError::Io { path, source }));
+        }
         stats.bytes += block.bytes.len() as u64;
         stats.cycles += block.cycles;
         stats.events += block.events;
+        written_cycles.store(stats.cycles, Ordering::Relaxed);
         let mut buffer = block.bytes;
         buffer.clear();
         let _ = spare.try_send(buffer);
     }
-    Ok(stats)
+    (stats, None)
 }

@@ -1,11 +1,14 @@
 //! A run's summary and figures from its recording segments alone (`hil report`): the
 //! same accumulator over the same records as the live monitor, so for a clean run the
 //! two summaries are equal; after a monitor was killed (and perhaps restarted) the
-//! summary covers every recorded cycle and says which cycles were not recorded.
+//! summary covers every recorded cycle and says which cycles were not recorded. The
+//! segments are streamed: what it keeps does not grow with the run's length.
 
+use crate::RecordItem;
 use crate::faults::Faults;
-use crate::figures::RunFigures;
-use crate::recording::{RecordingError, RunRecording, read_run, segment_file};
+use crate::figures::{FigureSample, RunFigures};
+use crate::recorder::MAX_EVENTS;
+use crate::recording::{RecordingError, RunReader, segment_file};
 use crate::summary::{ProcessMap, RecordingSummary, Summary, SummaryError, Timing};
 use crate::{CycleRecord, EventRecord, FigureError, LatencyHistogram, MetricsAccumulator};
 use runtime::reports::PlantTiming;
@@ -25,14 +28,34 @@ pub enum ReportError {
     Figure(#[from] FigureError),
 }
 
-/// A run rebuilt from its recordings.
+/// A run rebuilt from its recordings, read as a stream: what it keeps is bounded
+/// whatever the run's length (the figures' sample, the first events).
 pub struct FromRecordings {
     pub summary: Summary,
-    /// Every recorded cycle, in cycle order (each once).
-    pub records: Vec<CycleRecord>,
+    /// The records the figures are drawn from (the live monitor's sample).
+    pub figure_records: Vec<CycleRecord>,
+    /// The first [`MAX_EVENTS`] events.
     pub events: Vec<EventRecord>,
+    /// Every recorded cycle's latency.
+    pub histogram: LatencyHistogram,
     /// What was wrong with the segments (truncation, damage), one line each.
     pub notes: Vec<String>,
+}
+
+/// The cycles a run should have recorded: the plant's count at the end (as the
+/// monitor heard it announced, or from the plant's own report); for a run whose
+/// plant was lost, the cycles it got to (`seen`); otherwise the scenario's
+/// rate x duration.
+pub fn expected_cycles(
+    run_end: Option<u64>,
+    plant: Option<&PlantTiming>,
+    plant_lost_after: Option<u64>,
+    scenario: &scenario::Scenario,
+) -> u64 {
+    run_end
+        .or(plant.map(|p| p.cycles))
+        .or(plant_lost_after)
+        .unwrap_or_else(|| scenario.cycles())
 }
 
 /// Reads every segment in `dir` and rebuilds the run's summary.
@@ -40,37 +63,54 @@ pub fn from_recordings(dir: &Path) -> Result<FromRecordings, ReportError> {
     if !dir.join(segment_file(0)).exists() {
         return Err(ReportError::NoRecording(dir.to_path_buf()));
     }
-    let RunRecording {
-        header,
-        segments,
-        records,
-        events,
-        notes,
-    } = read_run(dir)?;
+    let mut reader = RunReader::open(dir)?;
+    let header = reader.header().clone();
     let scenario = header.scenario().map_err(|e| ReportError::Scenario {
         path: dir.join(segment_file(0)),
         reason: format!("the header's scenario does not load: {e}"),
     })?;
+    let ends = reader.ends_at_tails()?;
+    let last_end = ends.last().cloned().flatten();
+    let run_end = ends.iter().rev().find_map(|e| e.as_ref()?.run_end);
+    let plant = PlantTiming::read(dir).ok();
     let mut metrics = MetricsAccumulator::new(scenario.dof(), scenario.run.duration_s);
-    for r in &records {
-        if r.has_telemetry() {
-            metrics.push(r);
-        } else {
-            metrics.push_without_estimate(r);
+    let mut histogram = LatencyHistogram::new();
+    let mut sample = FigureSample::for_run(scenario.cycles());
+    let mut events = Vec::new();
+    let mut last_cycle = None;
+    let mut without_telemetry = 0;
+    let plant_lost = last_end.as_ref().and_then(|e| e.plant_lost.clone());
+    // The run's count is known before the stream when the ends or the plant give it;
+    // otherwise it is decided at the end, and no recorded cycle lies beyond it (the
+    // scenario's count, or the cycles a lost plant got to).
+    let known = run_end.or(plant.as_ref().map(|p| p.cycles));
+    let mut tally = RecordingTally::new(known.unwrap_or(u64::MAX));
+    while let Some(item) = reader.next_item()? {
+        match item {
+            RecordItem::Cycle(r) => {
+                if r.has_telemetry() {
+                    metrics.push(&r);
+                } else {
+                    metrics.push_without_estimate(&r);
+                    without_telemetry += 1;
+                }
+                histogram.push(&r);
+                sample.push(&r);
+                last_cycle = Some(r.cycle);
+                tally.push(r.cycle);
+            }
+            RecordItem::Event(e) if events.len() < MAX_EVENTS => events.push(e),
+            _ => {}
         }
     }
-    let last = segments
-        .last()
-        .map(|(_, s)| s)
-        .expect("one segment at least");
-    let plant = PlantTiming::read(dir).ok();
-    let cycles = last
-        .end()
-        .and_then(|e| e.run_end)
-        .or(plant.as_ref().map(|p| p.cycles))
-        .unwrap_or_else(|| records.last().map_or(0, |r| r.cycle + 1));
-    let ends: Vec<_> = segments.iter().filter_map(|(_, s)| s.end()).collect();
-    let telemetry_lost: u64 = ends.iter().map(|e| e.telemetry_lost).sum();
+    let lost_after = plant_lost.as_ref().map(|_| last_cycle.map_or(0, |c| c + 1));
+    let cycles = expected_cycles(run_end, plant.as_ref(), lost_after, &scenario);
+    let segments = reader.segments();
+    let telemetry_lost: u64 = segments
+        .iter()
+        .filter_map(|s| s.end.as_ref())
+        .map(|e| e.telemetry_lost)
+        .sum();
     let mut summary = Summary::new(
         &scenario,
         &header.controller,
@@ -78,14 +118,12 @@ pub fn from_recordings(dir: &Path) -> Result<FromRecordings, ReportError> {
         metrics.finish(),
     );
     summary.cycles = cycles;
-    summary.recording = recording_summary(&records, cycles, telemetry_lost);
-    summary.processes = match last.end() {
+    summary.recording = tally.finish(cycles, telemetry_lost);
+    summary.processes = match segments.last().and_then(|s| s.end.as_ref()) {
         Some(end) => end.processes(),
         None => processes_from_supervisor(dir).unwrap_or_default(),
     };
     apply_plant(&mut summary, plant);
-    let without_telemetry = records.iter().filter(|r| !r.has_telemetry()).count() as u64;
-    let plant_lost = last.end().and_then(|e| e.plant_lost.clone());
     if plant_lost.is_some() || without_telemetry > 0 {
         summary.faults = Some(Faults {
             plant_lost,
@@ -95,21 +133,28 @@ pub fn from_recordings(dir: &Path) -> Result<FromRecordings, ReportError> {
     }
     Ok(FromRecordings {
         summary,
-        records,
+        figure_records: sample.into_records(),
         events,
-        notes,
+        histogram,
+        notes: reader.notes(),
     })
 }
 
 /// Rebuilds the run in `dir` and writes its `summary.json` and figures there.
 pub fn write_report(dir: &Path) -> Result<FromRecordings, ReportError> {
-    let report = from_recordings(dir)?;
-    report.summary.write_json(dir.join("summary.json"))?;
-    if !report.records.is_empty() {
+    let mut report = from_recordings(dir)?;
+    let path = dir.join("summary.json");
+    // Why the live monitor's writer stopped is in no segment (it could not be written):
+    // the summary it left says.
+    if let Ok(live) = Summary::read_json(&path) {
+        report.summary.recording.writer_error = live.recording.writer_error;
+    }
+    report.summary.write_json(&path)?;
+    if !report.figure_records.is_empty() {
         RunFigures {
-            records: &report.records,
+            records: &report.figure_records,
             events: &report.events,
-            histogram: &LatencyHistogram::from_records(&report.records),
+            histogram: &report.histogram,
             title: &title(&report.summary),
             realtime: report.summary.timing.is_some(),
         }
@@ -136,35 +181,59 @@ pub fn apply_plant(summary: &mut Summary, plant: Option<PlantTiming>) {
     }
 }
 
-/// The recording group of the cycles in `records` (in order, each once) out of a run of
-/// `cycles`.
-pub fn recording_summary(
-    records: &[CycleRecord],
-    cycles: u64,
-    telemetry_lost: u64,
-) -> RecordingSummary {
-    let mut ranges = Vec::new();
-    let mut unrecorded = 0;
-    let mut next = 0;
-    let mut gap = |from: u64, to: u64, ranges: &mut Vec<[u64; 2]>| {
-        if to > from {
-            unrecorded += to - from;
-            if ranges.len() < RecordingSummary::MAX_RANGES {
-                ranges.push([from, to - 1]);
+/// The recording group counted as the recorded cycles stream by: which of a run's
+/// cycles were not recorded (cycles come in order, each once).
+#[derive(Debug, Clone)]
+pub struct RecordingTally {
+    /// Cycles at and beyond this are not the run's (the run's count, or an upper bound
+    /// of it when the count is learnt at the end).
+    bound: u64,
+    samples: u64,
+    unrecorded: u64,
+    ranges: Vec<[u64; 2]>,
+    next: u64,
+}
+
+impl RecordingTally {
+    pub fn new(bound: u64) -> Self {
+        RecordingTally {
+            bound,
+            samples: 0,
+            unrecorded: 0,
+            ranges: Vec::new(),
+            next: 0,
+        }
+    }
+
+    pub fn push(&mut self, cycle: u64) {
+        self.samples += 1;
+        if cycle < self.bound {
+            self.gap(cycle);
+            self.next = cycle + 1;
+        }
+    }
+
+    fn gap(&mut self, to: u64) {
+        if to > self.next {
+            self.unrecorded += to - self.next;
+            if self.ranges.len() < RecordingSummary::MAX_RANGES {
+                self.ranges.push([self.next, to - 1]);
             }
         }
-    };
-    for r in records.iter().take_while(|r| r.cycle < cycles) {
-        gap(next, r.cycle, &mut ranges);
-        next = r.cycle + 1;
     }
-    gap(next, cycles, &mut ranges);
-    let samples = records.len() as u64;
-    RecordingSummary {
-        samples,
-        lost: unrecorded + telemetry_lost,
-        unrecorded,
-        unrecorded_ranges: ranges,
+
+    /// The group of a run of `cycles` (at most the bound), with `telemetry_lost`
+    /// samples of the controller lost in transport.
+    pub fn finish(mut self, cycles: u64, telemetry_lost: u64) -> RecordingSummary {
+        self.gap(cycles.min(self.bound));
+        RecordingSummary {
+            samples: self.samples,
+            lost: self.unrecorded + telemetry_lost,
+            expected: cycles,
+            unrecorded: self.unrecorded,
+            unrecorded_ranges: self.ranges,
+            writer_error: None,
+        }
     }
 }
 
@@ -192,11 +261,14 @@ fn processes_from_supervisor(dir: &Path) -> Option<ProcessMap> {
 mod tests {
     use super::*;
 
-    fn at(cycles: &[u64]) -> Vec<CycleRecord> {
+    fn recording_summary(cycles: &[u64], expected: u64, telemetry_lost: u64) -> RecordingSummary {
+        let mut t = RecordingTally::new(expected);
+        cycles.iter().for_each(|&k| t.push(k));
+        t.finish(expected, telemetry_lost)
+    }
+
+    fn at(cycles: &[u64]) -> &[u64] {
         cycles
-            .iter()
-            .map(|&k| CycleRecord::zeroed(k, k as f64, 1))
-            .collect()
     }
 
     #[test]

@@ -143,16 +143,32 @@ pub use runtime::timing::LatencyUs;
 pub struct RecordingSummary {
     /// Cycles recorded (in every segment).
     pub samples: u64,
+    /// Cycles the run should have recorded: the plant's count at the end (for a lost
+    /// plant, the cycles it got to; without either, the scenario's rate x duration).
+    #[serde(default)]
+    pub expected: u64,
     /// Samples lost: the cycles of the run that were not recorded, and the controller's
     /// telemetry samples lost in transport.
     pub lost: u64,
-    /// Cycles of the run that no segment holds (a killed monitor, a gap in the streams).
+    /// Cycles of the run that no segment holds (a killed monitor, a gap in the streams,
+    /// a writer that stopped): the shortfall of `samples` against `expected`.
     #[serde(default)]
     pub unrecorded: u64,
     /// Which ones, as `[first, last]` ranges (the recordings' view; at most
     /// [`RecordingSummary::MAX_RANGES`], the count is exact).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub unrecorded_ranges: Vec<[u64; 2]>,
+    /// Why the recording stopped before the end of the run (its writer's error, e.g.
+    /// a full disk), as the live monitor saw it. Omitted when it did not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub writer_error: Option<String>,
+}
+
+impl RecordingSummary {
+    /// Every cycle of the run is recorded and nothing was lost.
+    pub fn is_complete(&self) -> bool {
+        self.unrecorded == 0 && self.lost == 0 && self.writer_error.is_none()
+    }
 }
 
 impl RecordingSummary {
@@ -435,7 +451,7 @@ mod tests {
         );
         assert_eq!(
             keys.get("recording").names(),
-            ["samples", "lost", "unrecorded"]
+            ["samples", "expected", "lost", "unrecorded"]
         );
         assert_eq!(
             keys.get("processes").names(),

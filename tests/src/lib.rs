@@ -472,3 +472,53 @@ pub fn plant_events(out: &Path, kind: &str) -> Vec<u64> {
         .map(|e| e["cycle"].as_u64().unwrap())
         .collect()
 }
+
+/// How a measured process ended: its status, its standard error, and its peak
+/// resident set (`ru_maxrss` from wait4(2), KiB).
+pub struct Measured {
+    pub status: ExitStatus,
+    pub stderr: String,
+    pub max_rss_kib: u64,
+}
+
+/// Runs `hil <args>` with its standard output discarded and measures its peak memory.
+/// The process is killed (and the test fails) after `timeout`.
+pub fn hil_peak_rss(args: &[&str], timeout: Duration) -> Measured {
+    use std::os::unix::process::{CommandExt, ExitStatusExt};
+    let scratch = TempDir::new("peak-rss");
+    let stderr_path = scratch.path().join("stderr");
+    let stderr = std::fs::File::create(&stderr_path).expect("create stderr file");
+    let mut child = Command::new(bin_dir().join("hil"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .process_group(0)
+        .spawn()
+        .expect("spawn hil");
+    let pid = child.id() as i32;
+    let start = Instant::now();
+    loop {
+        let mut status = 0;
+        // SAFETY: an all-zero rusage is a valid value for wait4 to overwrite.
+        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: wait4(2) on our own child, with valid pointers to locals.
+        let rc = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
+        assert!(rc >= 0, "wait4 failed: {}", std::io::Error::last_os_error());
+        if rc == pid {
+            // Reaped here: `child` is not waited for again.
+            drop(child);
+            return Measured {
+                status: ExitStatus::from_raw(status),
+                stderr: std::fs::read_to_string(&stderr_path).unwrap_or_default(),
+                max_rss_kib: usage.ru_maxrss as u64,
+            };
+        }
+        if start.elapsed() > timeout {
+            kill_group(pid);
+            let _ = child.wait();
+            panic!("hil {args:?} did not finish within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

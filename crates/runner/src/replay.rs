@@ -33,6 +33,10 @@ pub struct FirstDifference {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplayReport {
     pub controller: String,
+    /// Cycles the recording holds (replayed or unanswered).
+    pub recorded_cycles: u64,
+    /// Cycles the run had (set by the caller; what the recording should cover).
+    pub run_cycles: u64,
     /// Cycles replayed (those the live controller answered).
     pub cycles: u64,
     /// Recorded cycles without the controller's telemetry: it never answered them.
@@ -50,23 +54,34 @@ impl ReplayReport {
     pub fn identical(&self) -> bool {
         self.first_difference.is_none()
     }
+
+    /// The recording covers fewer cycles than the run had (cut short, or cycles lost):
+    /// what was replayed is not the whole run.
+    pub fn partial(&self) -> bool {
+        self.recorded_cycles < self.run_cycles
+    }
 }
 
-/// Replays `records` (in cycle order) against a fresh `controller` of `scenario`.
-pub fn replay(
-    records: &[CycleRecord],
+/// Replays `records` (in cycle order, read as they are replayed: a read error ends
+/// the replay with that error) against a fresh `controller` of `scenario`.
+pub fn replay<E: Into<anyhow::Error>>(
+    records: impl IntoIterator<Item = Result<CycleRecord, E>>,
     scenario: &Scenario,
     controller: &str,
 ) -> Result<ReplayReport> {
     Controller::from_scenario(scenario, controller)?;
     let dof = scenario.dof();
-    if let Some(r) = records.iter().find(|r| r.dof as usize != dof) {
-        bail!(
-            "the recording has {} joints at cycle {}, the scenario {dof}",
-            r.dof,
-            r.cycle
-        );
-    }
+    let records = records.into_iter().map(|r| {
+        let r = r.map_err(Into::into)?;
+        if r.dof as usize != dof {
+            bail!(
+                "the recording has {} joints at cycle {}, the scenario {dof}",
+                r.dof,
+                r.cycle
+            );
+        }
+        Ok(r)
+    });
     let fresh = |id: u64| -> Result<ControllerNode> {
         Ok(ControllerNode::new(
             Controller::from_scenario(scenario, controller)?,
@@ -81,12 +96,14 @@ pub fn replay(
 /// Replays `records` against controllers made by `fresh(incarnation)`, one per
 /// controller incarnation of the recording.
 pub fn replay_with<N: ControllerCycle>(
-    records: &[CycleRecord],
+    records: impl IntoIterator<Item = Result<CycleRecord>>,
     dof: usize,
     mut fresh: impl FnMut(u64) -> Result<N>,
 ) -> Result<ReplayReport> {
     let mut report = ReplayReport {
         controller: String::new(),
+        recorded_cycles: 0,
+        run_cycles: 0,
         cycles: 0,
         unanswered: 0,
         incarnations: 0,
@@ -97,6 +114,8 @@ pub fn replay_with<N: ControllerCycle>(
     let mut sum_sq = [0.0f64; MAX_DOF];
     let mut node: Option<(u64, N)> = None;
     for r in records {
+        let r = r?;
+        report.recorded_cycles += 1;
         if !r.has_telemetry() {
             report.unanswered += 1;
             continue;

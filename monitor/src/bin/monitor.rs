@@ -10,6 +10,7 @@ use ipc_types::messages::{Announce, AnnounceKind, EventKind, Process};
 use ipc_types::services::MONITOR_BUFFER;
 use monitor::faults::Faults;
 use monitor::pace::DrainPace;
+use monitor::recording::{WriteLimit, write_limit_from_env};
 use monitor::{Keep, Recorder, RecordingHeader, RecordingWriter, SegmentEnd, Summary};
 use runtime::cli::{Mode, MonitorArgs, run_main};
 use runtime::link::{self, Link};
@@ -56,11 +57,7 @@ fn run(args: MonitorArgs) -> Result<()> {
         segment,
         &args.run.run_id,
     );
-    let writer = RecordingWriter::spawn(
-        out.join(monitor::recording::segment_file(segment)),
-        header,
-        1 << 16,
-    )?;
+    let writer = spawn_writer(&out.join(monitor::recording::segment_file(segment)), header)?;
     port.control.say(AnnounceKind::Hello, 0)?;
 
     // Real time gives up on a cycle's telemetry after 50 ms of plant progress; lockstep
@@ -98,6 +95,28 @@ fn run(args: MonitorArgs) -> Result<()> {
     write_results(&args, &scenario, recorder, watch, plant_lost, &out)?;
     let _ = port.control.say(AnnounceKind::Goodbye, 0);
     Ok(())
+}
+
+/// The recording's writer; with `HIL_RECORDING_WRITE_LIMIT` set, on a file that fails as a full
+/// disk does once it holds that many bytes.
+fn spawn_writer(path: &Path, header: RecordingHeader) -> Result<RecordingWriter> {
+    const CAPACITY: usize = 1 << 16;
+    let Some(limit) = write_limit_from_env().map_err(anyhow::Error::msg)? else {
+        return Ok(RecordingWriter::spawn(
+            path.to_path_buf(),
+            header,
+            CAPACITY,
+        )?);
+    };
+    let file =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let file = WriteLimit::new(file, limit);
+    Ok(RecordingWriter::spawn_into(
+        path.to_path_buf(),
+        file,
+        header,
+        CAPACITY,
+    )?)
 }
 
 /// How the monitor waits between drains: in real time until the loop's next slack,
@@ -282,7 +301,8 @@ impl Live {
             recorder.last_abs_e1(),
             recorder.timing().p99_us(),
             recorder.timing().counters().deadline_misses,
-            recorder.joiner().lost(),
+            recorder.lost(),
+            recorder.recording_stopped(),
         );
         let mut stdout = std::io::stdout();
         let _ = if self.tty {
@@ -327,25 +347,42 @@ fn write_results(
     end.set_processes(watch.processes);
     let events = recorder.events().to_vec();
     let histogram = recorder.latency_histogram().clone();
+    let seen = recorder.joiner().next_cycle();
     let (figure_records, writer) = recorder.into_parts();
-    let stats = writer.expect("the monitor records").finish_with(end)?;
+    let writer = writer.expect("the monitor records");
+    let segment = writer.path().to_path_buf();
+    let (stats, writer_failed) = match writer.finish_with(end) {
+        Ok(stats) => (stats, None),
+        Err(mut failed) => {
+            // The failing write may have put whole frames of its block in the file: the
+            // file says what it holds.
+            if let Some(cycles) = cycles_in(&segment) {
+                failed.stats.cycles = cycles;
+            }
+            (failed.stats, Some(failed.error))
+        }
+    };
 
     let mode = args.run.mode;
     let mut summary = Summary::new(scenario, &args.controller, mode.as_str(), metrics);
-    summary.cycles = watch.run_end.unwrap_or(stats.cycles);
+    // The plant's own counters include stale torques, which the truth stream only flags.
+    let plant = PlantTiming::read(out).ok();
+    let have_plant = plant.is_some();
+    let lost_after = plant_lost.as_ref().map(|_| seen.unwrap_or(0));
+    summary.cycles =
+        monitor::report::expected_cycles(watch.run_end, plant.as_ref(), lost_after, scenario);
     // The same definitions as a report from the recordings (`hil report`), which lists
     // the unrecorded cycles too: the supervisor has it rewrite a summary with any.
     let unrecorded = summary.cycles.saturating_sub(stats.cycles);
     summary.recording = monitor::RecordingSummary {
         samples: stats.cycles,
+        expected: summary.cycles,
         lost: unrecorded + recorder_telemetry_lost,
         unrecorded,
         unrecorded_ranges: Vec::new(),
+        writer_error: writer_failed.as_ref().map(|e| e.to_string()),
     };
     summary.processes = watch.processes;
-    // The plant's own counters include stale torques, which the truth stream only flags.
-    let plant = PlantTiming::read(out).ok();
-    let have_plant = plant.is_some();
     monitor::report::apply_plant(&mut summary, plant);
     if mode == Mode::Realtime && !have_plant {
         summary.timing = Some(monitor::Timing::from_counters(&rebuilt_timing));
@@ -358,7 +395,22 @@ fn write_results(
         });
     }
     let summary_path = out.join("summary.json");
-    summary.write_json(&summary_path)?;
+    let written = summary.write_json(&summary_path);
+    if let Some(error) = writer_failed {
+        // The run is not recorded: the last line says how much of it is, and why not.
+        let r = &summary.recording;
+        let summary_note = match &written {
+            Ok(()) => String::new(),
+            Err(e) => format!("; no summary either: {e}"),
+        };
+        bail!(
+            "recording stopped after {} of {} cycles ({} not recorded): {error}{summary_note}",
+            r.samples,
+            r.expected,
+            r.unrecorded
+        );
+    }
+    written?;
     if !args.no_figures && !figure_records.is_empty() {
         monitor::figures::RunFigures {
             records: &figure_records,
@@ -376,4 +428,15 @@ fn write_results(
         summary_path.display()
     );
     Ok(())
+}
+
+/// The whole cycles a recording segment holds, read as a stream (`None` if it cannot be
+/// read).
+fn cycles_in(segment: &Path) -> Option<u64> {
+    let mut reader = monitor::recording::SegmentReader::open(segment).ok()?;
+    let mut cycles = 0;
+    while let Some(item) = reader.next_item().ok()? {
+        cycles += u64::from(matches!(item, monitor::RecordItem::Cycle(_)));
+    }
+    Some(cycles)
 }

@@ -24,24 +24,48 @@ const JOINT_COLUMNS: [Column; 10] = [
     ("disturbance", "N m", |r| &r.disturbance),
 ];
 
-/// Writes `records` of `dof` joints as CSV: `cycle`, `t [s]`, `latency [ns]`, `flags`,
-/// `state_flags`, then per joint each of q, dq, qd, e1, u (applied), u_cmd
-/// (commanded), dhat, xhat, qdd_true, disturbance and dtilde as `NAME_JOINT [UNIT]`, then
-/// the cycle's stamps.
+/// Writes `records` of `dof` joints as CSV (see [`CsvExport`] for the columns).
 pub fn write_csv(out: &mut impl Write, records: &[CycleRecord], dof: usize) -> io::Result<()> {
-    let mut head = String::from("cycle,t [s],latency [ns],flags,state_flags");
-    let names = JOINT_COLUMNS.iter().map(|c| (c.0, c.1));
-    for (name, unit) in names.chain([("dtilde", "rad/s^2")]) {
-        for j in 1..=dof {
-            head.push_str(&format!(",{name}_{j} [{unit}]"));
-        }
-    }
-    for stamp in STAMPS {
-        head.push_str(&format!(",{stamp} [ns]"));
-    }
-    writeln!(out, "{head}")?;
-    let mut line = String::new();
+    let mut csv = CsvExport::new(out, dof)?;
     for r in records {
+        csv.row(r)?;
+    }
+    csv.finish()
+}
+
+/// CSV written row by row: `cycle`, `t [s]`, `latency [ns]`, `flags`, `state_flags`,
+/// then per joint each of q, dq, qd, e1, u (applied), u_cmd (commanded), dhat, xhat,
+/// qdd_true, disturbance and dtilde as `NAME_JOINT [UNIT]`, then the cycle's stamps.
+pub struct CsvExport<W: Write> {
+    out: W,
+    dof: usize,
+    line: String,
+}
+
+impl<W: Write> CsvExport<W> {
+    /// Writes the header line.
+    pub fn new(mut out: W, dof: usize) -> io::Result<Self> {
+        let mut head = String::from("cycle,t [s],latency [ns],flags,state_flags");
+        let names = JOINT_COLUMNS.iter().map(|c| (c.0, c.1));
+        for (name, unit) in names.chain([("dtilde", "rad/s^2")]) {
+            for j in 1..=dof {
+                head.push_str(&format!(",{name}_{j} [{unit}]"));
+            }
+        }
+        for stamp in STAMPS {
+            head.push_str(&format!(",{stamp} [ns]"));
+        }
+        writeln!(out, "{head}")?;
+        Ok(CsvExport {
+            out,
+            dof,
+            line: String::new(),
+        })
+    }
+
+    /// Writes one cycle's row.
+    pub fn row(&mut self, r: &CycleRecord) -> io::Result<()> {
+        let line = &mut self.line;
         line.clear();
         line.push_str(&format!(
             "{},{},{},{},{}",
@@ -49,7 +73,7 @@ pub fn write_csv(out: &mut impl Write, records: &[CycleRecord], dof: usize) -> i
         ));
         let dtilde = r.dtilde();
         for values in JOINT_COLUMNS.iter().map(|c| (c.2)(r)).chain([&dtilde]) {
-            for v in joints(values, dof) {
+            for v in joints(values, self.dof) {
                 // `{}` prints the shortest text that reads back to the same f64.
                 line.push_str(&format!(",{v}"));
             }
@@ -65,9 +89,12 @@ pub fn write_csv(out: &mut impl Write, records: &[CycleRecord], dof: usize) -> i
         ] {
             line.push_str(&format!(",{v}"));
         }
-        writeln!(out, "{line}")?;
+        writeln!(self.out, "{line}")
     }
-    out.flush()
+
+    pub fn finish(mut self) -> io::Result<()> {
+        self.out.flush()
+    }
 }
 
 const STAMPS: [&str; 6] = [

@@ -112,47 +112,83 @@ pub fn write_mcap<W: Write + Seek>(
     records: &[CycleRecord],
     events: &[EventRecord],
 ) -> Result<(), McapError> {
-    let dof = header.dof as usize;
-    // Uncompressed: readable by every MCAP reader without a codec.
-    let mut w = WriteOptions::new()
-        .compression(None)
-        .profile("")
-        .create(out)?;
-    let channel = |w: &mut ::mcap::Writer<W>, topic: &str, name: &str, fields: &[Field]| {
-        let id = w.add_schema(name, "jsonschema", &schema(name, fields))?;
-        w.add_channel(id, topic, "json", &BTreeMap::new())
-    };
-    let ids = [
-        channel(&mut w, TOPICS[0], "hil.State", STATE)?,
-        channel(&mut w, TOPICS[1], "hil.Torque", TORQUE)?,
-        channel(&mut w, TOPICS[2], "hil.Telemetry", TELEMETRY)?,
-        channel(&mut w, TOPICS[3], "hil.Truth", TRUTH)?,
-        channel(&mut w, TOPICS[4], "hil.Event", EVENT)?,
-    ];
-    w.write_metadata(&Metadata {
-        name: "hil.recording".into(),
-        metadata: metadata(header),
-    })?;
-    let put = |w: &mut ::mcap::Writer<W>, channel: u16, seq: u32, t: u64, v: Value| {
+    let mut w = McapExport::new(out, header, false)?;
+    let mut events = events.iter().peekable();
+    for r in records {
+        // Events go in time order among the cycles (MCAP readers expect log-time order).
+        while let Some(e) = events.next_if(|e| e.t <= r.t) {
+            w.event(e)?;
+        }
+        w.cycle(r)?;
+    }
+    for e in events {
+        w.event(e)?;
+    }
+    w.finish()
+}
+
+/// An MCAP file written message by message: the caller gives the cycles in cycle
+/// order and each event before the first cycle later than it (log-time order).
+pub struct McapExport<W: Write + Seek> {
+    w: ::mcap::Writer<W>,
+    ids: [u16; 5],
+    dof: usize,
+}
+
+impl<W: Write + Seek> McapExport<W> {
+    /// Starts the file: the channels and the recording's header as metadata.
+    /// `no_seek`: `out` cannot seek (a pipe wrapped in `mcap::write::NoSeek`).
+    pub fn new(out: W, header: &RecordingHeader, no_seek: bool) -> Result<Self, McapError> {
+        // Uncompressed: readable by every MCAP reader without a codec.
+        let mut w = WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .disable_seeking(no_seek)
+            .create(out)?;
+        let channel = |w: &mut ::mcap::Writer<W>, topic: &str, name: &str, fields: &[Field]| {
+            let id = w.add_schema(name, "jsonschema", &schema(name, fields))?;
+            w.add_channel(id, topic, "json", &BTreeMap::new())
+        };
+        let ids = [
+            channel(&mut w, TOPICS[0], "hil.State", STATE)?,
+            channel(&mut w, TOPICS[1], "hil.Torque", TORQUE)?,
+            channel(&mut w, TOPICS[2], "hil.Telemetry", TELEMETRY)?,
+            channel(&mut w, TOPICS[3], "hil.Truth", TRUTH)?,
+            channel(&mut w, TOPICS[4], "hil.Event", EVENT)?,
+        ];
+        w.write_metadata(&Metadata {
+            name: "hil.recording".into(),
+            metadata: metadata(header),
+        })?;
+        Ok(McapExport {
+            w,
+            ids,
+            dof: header.dof as usize,
+        })
+    }
+
+    fn put(&mut self, channel: u16, seq: u32, t: u64, v: Value) -> Result<(), McapError> {
         let header = MessageHeader {
             channel_id: channel,
             sequence: seq,
             log_time: t,
             publish_time: t,
         };
-        w.write_to_known_channel(&header, &serde_json::to_vec(&v).expect("json"))
-    };
-    // Events go in time order among the cycles (MCAP readers expect log-time order).
-    let mut events = events.iter().peekable();
-    for r in records {
-        while let Some(e) = events.next_if(|e| e.t <= r.t) {
-            put(&mut w, ids[4], e.cycle as u32, t_ns_of(e.t), event(e))?;
-        }
+        self.w
+            .write_to_known_channel(&header, &serde_json::to_vec(&v).expect("json"))
+    }
+
+    pub fn event(&mut self, e: &EventRecord) -> Result<(), McapError> {
+        self.put(self.ids[4], e.cycle as u32, t_ns_of(e.t), event(e))
+    }
+
+    /// The cycle's state, torque, telemetry (if the controller answered) and truth.
+    pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), McapError> {
+        let (ids, dof) = (self.ids, self.dof);
         let t = t_ns(r);
         let seq = r.cycle as u32;
         let s = &r.stamps;
-        put(
-            &mut w,
+        self.put(
             ids[0],
             seq,
             t,
@@ -160,8 +196,7 @@ pub fn write_mcap<W: Write + Seek>(
                 "q": joints(&r.q, dof), "dq": joints(&r.dq, dof),
                 "state_sent_ns": s.state_sent_ns}),
         )?;
-        put(
-            &mut w,
+        self.put(
             ids[1],
             seq,
             t,
@@ -172,8 +207,7 @@ pub fn write_mcap<W: Write + Seek>(
                 "deadline_ns": s.deadline_ns}),
         )?;
         if r.has_telemetry() {
-            put(
-                &mut w,
+            self.put(
                 ids[2],
                 seq,
                 t,
@@ -183,21 +217,21 @@ pub fn write_mcap<W: Write + Seek>(
                     "dtilde": joints(&r.dtilde(), dof), "controller_id": r.controller_id}),
             )?;
         }
-        put(
-            &mut w,
+        self.put(
             ids[3],
             seq,
             t,
             json!({"cycle": r.cycle, "t": r.t, "flags": r.flags,
                 "qdd_true": joints(&r.qdd_true, dof), "disturbance": joints(&r.disturbance, dof),
                 "applied_u": joints(&r.u, dof), "tick_ns": s.tick_ns}),
-        )?;
+        )
     }
-    for e in events {
-        put(&mut w, ids[4], e.cycle as u32, t_ns_of(e.t), event(e))?;
+
+    /// Writes the summary and the footer.
+    pub fn finish(mut self) -> Result<(), McapError> {
+        self.w.finish()?;
+        Ok(())
     }
-    w.finish()?;
-    Ok(())
 }
 
 fn t_ns_of(t: f64) -> u64 {

@@ -1,13 +1,16 @@
 //! A recording in formats other tools read: CSV (one row per cycle, units in the
 //! header) and MCAP (one channel per stream, JSON messages with JSON Schemas, so
 //! Foxglove plots every field without configuration). Both are written from the
-//! records alone, in cycle order.
+//! records alone, in cycle order, one record at a time (a recording is streamed into
+//! them, never held whole).
 
 mod csv;
 mod mcap;
 
-pub use self::csv::write_csv;
-pub use self::mcap::{TOPICS, write_mcap};
+pub use self::csv::{CsvExport, write_csv};
+pub use self::mcap::{McapExport, TOPICS, write_mcap};
+/// For an MCAP export into a stream that cannot seek (a pipe).
+pub use ::mcap::write::NoSeek;
 
 use crate::CycleRecord;
 

@@ -6,16 +6,19 @@
 //!
 //! - [`draw`]: panels, grids, decimation, tick labels;
 //! - [`run`]: tracking, effort and the controllers' overlay over time;
-//! - [`latency`]: percentile curves, the latency histogram, latency over time.
+//! - [`latency`]: percentile curves, the latency histogram, latency over time;
+//! - [`sample`]: which records the figures of a long run are drawn from.
 
 mod draw;
 mod latency;
 mod run;
+mod sample;
 #[cfg(test)]
 mod tests;
 
 pub use latency::{plot_latency, plot_latency_histogram, plot_latency_over_time};
 pub use run::{plot_effort, plot_overlay, plot_tracking};
+pub use sample::{FIGURE_POINTS, FigureSample};
 
 use crate::histogram::LatencyHistogram;
 use crate::record::{CycleRecord, EventRecord};

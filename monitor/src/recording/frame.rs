@@ -68,21 +68,8 @@ pub(crate) fn at(bytes: &[u8]) -> Found<'_> {
     Found::Frame(payload)
 }
 
-/// The offset (from the start of `bytes`) of the next intact frame after damage at
-/// offset 0, or `None` if no intact frame follows.
-pub(crate) fn resync(bytes: &[u8]) -> Option<usize> {
-    let mut from = 1;
-    while let Some(i) = find_mark(&bytes[from.min(bytes.len())..]) {
-        let at_ = from + i;
-        if let Found::Frame(_) = at(&bytes[at_..]) {
-            return Some(at_);
-        }
-        from = at_ + 1;
-    }
-    None
-}
-
-fn find_mark(bytes: &[u8]) -> Option<usize> {
+/// Where the next frame mark in `bytes` starts.
+pub(crate) fn find_mark(bytes: &[u8]) -> Option<usize> {
     bytes.windows(MARK.len()).position(|w| w == MARK)
 }
 
@@ -131,16 +118,5 @@ mod tests {
         for cut in [2, 4, FRAME_HEAD - 1, FRAME_HEAD, FRAME_HEAD + 3] {
             assert_eq!(at(&b[..cut]), Found::CutShort, "cut at {cut}");
         }
-    }
-
-    #[test]
-    fn resync_finds_the_next_intact_frame() {
-        let mut b = frames(&[b"first", b"second", b"third"]);
-        let second = FRAME_HEAD + 5;
-        b[FRAME_HEAD + 1] ^= 0xff; // damage the first payload
-        b[second + FRAME_HEAD] ^= 0xff; // and the second
-        let third = second + FRAME_HEAD + 6;
-        assert_eq!(resync(&b), Some(third));
-        assert_eq!(resync(&b[third..]), None);
     }
 }

@@ -1,11 +1,12 @@
 //! Reading a recording back: every intact frame, in file order. A file cut short (the
 //! writer was killed) loses only its partial last frame; damage inside the file (a
 //! failed checksum, a broken frame head, an undecodable payload) is reported with its
-//! byte offset, and reading resumes at the next intact frame.
+//! byte offset, and reading resumes at the next intact frame. [`RunReader`] streams a
+//! run's segments item by item (what the recording tools use: their memory does not
+//! grow with the run); [`Recording`] is one segment held whole.
 
-use super::frame::{self, FRAME_HEAD, Found};
-use super::{MAGIC, RECORDING_FORMAT_VERSION, RecordItem, RecordingError, RecordingHeader};
-use super::{SegmentEnd, segment_file};
+use super::stream::{SegmentReader, SegmentStatus};
+use super::{RecordItem, RecordingError, RecordingHeader, SegmentEnd, segment_file};
 use crate::record::{CycleRecord, EventRecord};
 use std::path::{Path, PathBuf};
 
@@ -106,114 +107,81 @@ pub fn read_segments(dir: &Path) -> Result<Vec<(PathBuf, Recording)>, RecordingE
 /// damaged. Refused: a file that is not a recording, of another format version, or
 /// whose header is damaged (nothing could be made of the rest).
 pub fn read_recording_status(path: impl AsRef<Path>) -> Result<Recording, RecordingError> {
-    let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse(&bytes, path)
+    let mut reader = SegmentReader::open(path)?;
+    let mut items = Vec::new();
+    while let Some(item) = reader.next_item()? {
+        items.push(item);
+    }
+    let status = reader.status().clone();
+    Ok(Recording {
+        header: reader.header().clone(),
+        items,
+        truncated: status.truncated,
+        truncated_bytes: status.truncated_bytes,
+        damage: status.damage,
+    })
 }
 
-fn parse(bytes: &[u8], path: &Path) -> Result<Recording, RecordingError> {
-    let prefix = MAGIC.len() + 4;
-    if bytes.len() < prefix || &bytes[..MAGIC.len()] != MAGIC {
-        return Err(RecordingError::BadMagic {
-            path: path.to_path_buf(),
-        });
-    }
-    let found = u32::from_le_bytes(bytes[MAGIC.len()..prefix].try_into().expect("4 bytes"));
-    if found != RECORDING_FORMAT_VERSION {
-        return Err(RecordingError::Version {
-            path: path.to_path_buf(),
-            found,
-            expected: RECORDING_FORMAT_VERSION,
-        });
-    }
-    let corrupt = |offset: usize, reason: String| RecordingError::Corrupt {
-        path: path.to_path_buf(),
-        offset: offset as u64,
-        reason,
-    };
-    let header: RecordingHeader = match frame::at(&bytes[prefix..]) {
-        Found::Frame(payload) => {
-            decode(payload).map_err(|e| corrupt(prefix, format!("header: {e}")))?
-        }
-        Found::CutShort => return Err(corrupt(prefix, "header is cut short".into())),
-        Found::Damaged(why) => return Err(corrupt(prefix, format!("header: {why}"))),
-    };
-    let mut at = prefix + FRAME_HEAD + frame_len(&bytes[prefix..]);
-    let mut recording = Recording {
-        header,
-        items: Vec::new(),
-        truncated: false,
-        truncated_bytes: 0,
-        damage: Vec::new(),
-    };
-    while at < bytes.len() {
-        let rest = &bytes[at..];
-        let reason = match frame::at(rest) {
-            Found::Frame(payload) => match decode::<RecordItem>(payload) {
-                Ok(item) => {
-                    recording.items.push(item);
-                    at += FRAME_HEAD + payload.len();
-                    continue;
-                }
-                // An intact frame of an undecodable item: a writer bug, not the disk.
-                Err(e) => format!("undecodable item: {e}"),
-            },
-            Found::CutShort => {
-                recording.truncated = true;
-                recording.truncated_bytes = rest.len() as u64;
-                break;
-            }
-            Found::Damaged(why) => why.to_string(),
-        };
-        let skip = frame::resync(rest).unwrap_or(rest.len());
-        recording.damage.push(Damage {
-            offset: at as u64,
-            bytes: skip as u64,
-            reason,
-        });
-        at += skip;
-    }
-    Ok(recording)
-}
-
-/// The payload length of the intact frame at the start of `bytes`.
-fn frame_len(bytes: &[u8]) -> usize {
-    match frame::at(bytes) {
-        Found::Frame(p) => p.len(),
-        _ => 0,
-    }
-}
-
-fn decode<T: serde::de::DeserializeOwned>(buf: &[u8]) -> Result<T, String> {
-    let (v, used) = bincode::serde::decode_from_slice(buf, bincode::config::standard())
-        .map_err(|e| e.to_string())?;
-    if used != buf.len() {
-        return Err(format!("{} trailing bytes in frame", buf.len() - used));
-    }
-    Ok(v)
-}
-
-/// A run's records read from one segment or from every segment of a run directory.
+/// A segment of a run as [`RunReader`] read it.
 #[derive(Debug, Clone)]
-pub struct RunRecording {
-    /// The first segment's header.
-    pub header: RecordingHeader,
-    pub segments: Vec<(PathBuf, Recording)>,
-    /// Every recorded cycle, in cycle order, each once.
-    pub records: Vec<CycleRecord>,
-    pub events: Vec<EventRecord>,
-    /// What was wrong with the files (truncation, damage), one line each.
-    pub notes: Vec<String>,
+pub struct SegmentSummary {
+    pub path: PathBuf,
+    pub status: SegmentStatus,
+    /// The segment's end, if its monitor finished.
+    pub end: Option<SegmentEnd>,
+    /// Cycle and event items it holds.
+    pub cycles: u64,
+    pub events: u64,
 }
 
-/// Reads `path`: a recording segment, or a run directory (all its segments).
-pub fn read_run(path: &Path) -> Result<RunRecording, RecordingError> {
-    let segments = if path.is_dir() {
-        let segments = read_segments(path)?;
-        if segments.is_empty() {
+impl SegmentSummary {
+    /// What was wrong with the file (damage, truncation), one line each.
+    pub fn notes(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        if let Some(d) = self.status.damage_summary() {
+            notes.push(format!("{}: {d}", self.path.display()));
+        }
+        if self.status.truncated {
+            notes.push(format!(
+                "{}: last {} bytes cut off (its writer stopped mid-frame: killed, or the disk was full)",
+                self.path.display(),
+                self.status.truncated_bytes
+            ));
+        }
+        notes
+    }
+}
+
+/// A run's items streamed from one segment or from every segment of a run directory,
+/// in order: segment after segment, each cycle once (segments follow each other in
+/// time; a cycle an earlier segment gave is not given again), every event.
+pub struct RunReader {
+    header: RecordingHeader,
+    /// Segments not yet finished, the one being read first.
+    pending: std::collections::VecDeque<SegmentReader>,
+    current: Option<SegmentSummary>,
+    done: Vec<SegmentSummary>,
+    last_cycle: Option<u64>,
+}
+
+impl RunReader {
+    /// Opens `path`: a recording segment, or a run directory (all its segments, up to
+    /// the first missing one). Every segment's header is read here, so a segment that
+    /// is not a readable recording is refused before anything is read.
+    pub fn open(path: &Path) -> Result<RunReader, RecordingError> {
+        let mut pending = std::collections::VecDeque::new();
+        if path.is_dir() {
+            for n in 0.. {
+                let segment = path.join(segment_file(n));
+                if !segment.exists() {
+                    break;
+                }
+                pending.push_back(SegmentReader::open(segment)?);
+            }
+        } else {
+            pending.push_back(SegmentReader::open(path)?);
+        }
+        let Some(first) = pending.front() else {
             return Err(RecordingError::Io {
                 path: path.join(segment_file(0)),
                 source: std::io::Error::new(
@@ -221,38 +189,121 @@ pub fn read_run(path: &Path) -> Result<RunRecording, RecordingError> {
                     "no recording in this run directory",
                 ),
             });
-        }
-        segments
-    } else {
-        vec![(path.to_path_buf(), read_recording_status(path)?)]
-    };
-    let mut records: Vec<CycleRecord> = Vec::new();
-    let mut events = Vec::new();
-    let mut notes = Vec::new();
-    for (path, segment) in &segments {
-        if let Some(d) = segment.damage_summary() {
-            notes.push(format!("{}: {d}", path.display()));
-        }
-        if segment.truncated {
-            notes.push(format!(
-                "{}: last {} bytes cut off (its monitor was killed)",
-                path.display(),
-                segment.truncated_bytes
-            ));
-        }
-        for c in segment.cycles() {
-            // Segments follow each other in time; a cycle is kept once.
-            if records.last().is_none_or(|last| c.cycle > last.cycle) {
-                records.push(c);
+        };
+        Ok(RunReader {
+            header: first.header().clone(),
+            pending,
+            current: None,
+            done: Vec::new(),
+            last_cycle: None,
+        })
+    }
+
+    /// The first segment's header.
+    pub fn header(&self) -> &RecordingHeader {
+        &self.header
+    }
+
+    /// Each segment's end, read from the tails of the files before the items are read
+    /// (`None` for a segment that did not end cleanly): what the run's ends say is known
+    /// before the run is streamed. Call it before reading.
+    pub fn ends_at_tails(&self) -> Result<Vec<Option<SegmentEnd>>, RecordingError> {
+        self.pending
+            .iter()
+            .map(|r| super::stream::end_at_tail(r.path()))
+            .collect()
+    }
+
+    /// The next cycle or event of the run; `None` after the last segment. A segment's
+    /// end is not given: it is in [`segments`](Self::segments).
+    pub fn next_item(&mut self) -> Result<Option<RecordItem>, RecordingError> {
+        loop {
+            let Some(reader) = self.pending.front_mut() else {
+                return Ok(None);
+            };
+            let summary = self.current.get_or_insert_with(|| SegmentSummary {
+                path: reader.path().to_path_buf(),
+                status: SegmentStatus::default(),
+                end: None,
+                cycles: 0,
+                events: 0,
+            });
+            match reader.next_item()? {
+                Some(RecordItem::Cycle(c)) => {
+                    summary.cycles += 1;
+                    if self.last_cycle.is_none_or(|last| c.cycle > last) {
+                        self.last_cycle = Some(c.cycle);
+                        return Ok(Some(RecordItem::Cycle(c)));
+                    }
+                }
+                Some(RecordItem::Event(e)) => {
+                    summary.events += 1;
+                    return Ok(Some(RecordItem::Event(e)));
+                }
+                Some(RecordItem::End(end)) => summary.end = Some(end),
+                None => {
+                    let mut summary = self.current.take().expect("made above");
+                    summary.status = reader.status().clone();
+                    self.done.push(summary);
+                    self.pending.pop_front();
+                }
             }
         }
-        events.extend(segment.events());
     }
-    Ok(RunRecording {
-        header: segments[0].1.header.clone(),
-        segments,
-        records,
-        events,
-        notes,
-    })
+
+    /// The next cycle of the run (its events are passed over).
+    pub fn next_cycle(&mut self) -> Result<Option<CycleRecord>, RecordingError> {
+        loop {
+            match self.next_item()? {
+                Some(RecordItem::Cycle(c)) => return Ok(Some(c)),
+                Some(_) => {}
+                None => return Ok(None),
+            }
+        }
+    }
+
+    /// The next event of the run (its cycles are passed over).
+    pub fn next_event(&mut self) -> Result<Option<EventRecord>, RecordingError> {
+        loop {
+            match self.next_item()? {
+                Some(RecordItem::Event(e)) => return Ok(Some(e)),
+                Some(_) => {}
+                None => return Ok(None),
+            }
+        }
+    }
+
+    /// The run's cycles as an iterator (a read error ends it, given as its last item).
+    pub fn cycles(&mut self) -> impl Iterator<Item = Result<CycleRecord, RecordingError>> + '_ {
+        let mut failed = false;
+        std::iter::from_fn(move || {
+            if failed {
+                return None;
+            }
+            let next = self.next_cycle().transpose();
+            failed = matches!(next, Some(Err(_)));
+            next
+        })
+    }
+
+    /// Reads what is left, for the segments' summaries.
+    pub fn read_to_end(&mut self) -> Result<(), RecordingError> {
+        while self.next_item()?.is_some() {}
+        Ok(())
+    }
+
+    /// The segments read to their end so far, in order.
+    pub fn segments(&self) -> &[SegmentSummary] {
+        &self.done
+    }
+
+    /// What was wrong with the segments read so far, one line each.
+    pub fn notes(&self) -> Vec<String> {
+        self.done.iter().flat_map(SegmentSummary::notes).collect()
+    }
+
+    /// The plant's cycle count at the end of the run, as a segment's end recorded it.
+    pub fn run_end(&self) -> Option<u64> {
+        self.done.iter().rev().find_map(|s| s.end.as_ref()?.run_end)
+    }
 }

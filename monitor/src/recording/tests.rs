@@ -360,3 +360,84 @@ fn a_full_block_is_handed_off_as_it_fills() {
     assert_eq!(read_recording_status(&path).unwrap().items, sent);
     w.finish().unwrap();
 }
+
+/// Damage spread over a file many read windows long (frames straddling the window's
+/// edges): the stream recovers exactly the intact items, as a whole-file parse would.
+#[test]
+fn a_long_damaged_file_streams_back_every_intact_item() {
+    let dir = TempDir::new("stream");
+    let path = dir.0.join("rec.bin");
+    let sent = items(6000);
+    write(&path, &sent);
+    let mut bytes = std::fs::read(&path).unwrap();
+    assert!(bytes.len() > 6 * (1 << 16), "{} bytes", bytes.len());
+    // Hit items near the window's edges and one early item, by payload byte.
+    let early = offset_of(&dir.0, &sent, 7) + 20;
+    let hits = [early, 1 << 16, 3 << 16, (5 << 16) + 3];
+    for &h in &hits {
+        bytes[h] ^= 0x5a;
+    }
+    let damaged = dir.0.join("damaged.bin");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let rec = read_recording_status(&damaged).unwrap();
+    assert_eq!(rec.damage.len(), hits.len(), "{:?}", rec.damage);
+    assert_eq!(rec.items.len(), sent.len() - hits.len());
+    // What survived is in order and unchanged.
+    let mut expected = sent.iter();
+    for item in &rec.items {
+        assert!(expected.any(|e| e == item), "an item changed or moved");
+    }
+    for (d, &h) in rec.damage.iter().zip(&hits) {
+        assert!(
+            d.offset as usize <= h && h < (d.offset + d.bytes) as usize,
+            "{d:?} {h}"
+        );
+    }
+}
+
+#[test]
+fn a_segment_s_end_is_read_from_its_tail() {
+    let dir = TempDir::new("tail");
+    let path = dir.0.join("rec.bin");
+    let mut w = RecordingWriter::spawn(path.clone(), header(), 1 << 12).unwrap();
+    for i in items(500) {
+        w.send(i).unwrap();
+    }
+    let end = SegmentEnd {
+        run_end: Some(4321),
+        ..Default::default()
+    };
+    w.finish_with(end.clone()).unwrap();
+    assert_eq!(stream::end_at_tail(&path).unwrap(), Some(end));
+    let open = dir.0.join("open.bin");
+    write(&open, &items(500));
+    assert_eq!(stream::end_at_tail(&open).unwrap(), None);
+}
+
+/// Regression: a writer that failed (a full disk) went on counting nothing as lost,
+/// and its `finish` gave the error without what had been written.
+#[test]
+fn a_writer_that_fails_counts_every_cycle_it_did_not_write() {
+    let sink = WriteLimit::new(io::sink(), 200_000);
+    let mut w = RecordingWriter::spawn_into("full.bin".into(), sink, header(), 1 << 16).unwrap();
+    let sent = items(20_000);
+    let cycles = sent
+        .iter()
+        .filter(|i| matches!(i, RecordItem::Cycle(_)))
+        .count() as u64;
+    for i in &sent {
+        let _ = w.send(i.clone());
+    }
+    let give_up = Instant::now() + Duration::from_secs(30);
+    while !w.failed() && Instant::now() < give_up {
+        w.hand_off_if_due();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(w.failed(), "the writer did not stop at the full sink");
+    let not_recorded = w.cycles_not_recorded();
+    let failed = w.finish().unwrap_err();
+    assert!(failed.to_string().contains("os error 28"), "{failed}");
+    let written = failed.stats.cycles;
+    assert!(written > 0 && written < cycles, "{written} of {cycles}");
+    assert_eq!(not_recorded, cycles - written);
+}

@@ -1,11 +1,15 @@
 //! `hil export`: a recording as MCAP (Foxglove, Rerun) or CSV (spreadsheets, pandas),
-//! to a file or standard output.
+//! to a file or standard output, streamed record by record.
 
 use super::output;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use std::io::{Cursor, Write};
-use std::path::PathBuf;
+use monitor::RecordingHeader;
+use monitor::export::{CsvExport, McapExport, NoSeek};
+use monitor::recording::RunReader;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
@@ -27,31 +31,78 @@ pub struct ExportCommand {
 }
 
 impl ExportCommand {
+    /// Streams the recording into the output (memory does not grow with its length).
     pub fn execute(self) -> Result<()> {
-        let run = monitor::recording::read_run(&self.recording)?;
-        for note in &run.notes {
+        let mut run = RunReader::open(&self.recording)?;
+        let header = run.header().clone();
+        let written = match (&self.out, self.format) {
+            (Some(path), format) => {
+                let file = File::create(path)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                let out = BufWriter::with_capacity(1 << 16, file);
+                match format {
+                    Format::Csv => csv(out, &mut run, &header),
+                    Format::Mcap => mcap(
+                        McapExport::new(out, &header, false)?,
+                        &mut run,
+                        &self.recording,
+                    ),
+                }
+                .with_context(|| format!("cannot write {}", path.display()))
+            }
+            (None, Format::Csv) => csv(output::stdout(), &mut run, &header),
+            (None, Format::Mcap) => {
+                let out = NoSeek::new(output::stdout());
+                mcap(
+                    McapExport::new(out, &header, true)?,
+                    &mut run,
+                    &self.recording,
+                )
+            }
+        };
+        // A reader that went away (`| head`) ends the export quietly.
+        if let Err(e) = written
+            && !e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            })
+        {
+            return Err(e);
+        }
+        for note in run.notes() {
             eprintln!("hil: {note}");
         }
-        let dof = run.header.dof as usize;
-        let mut bytes = Vec::new();
-        match self.format {
-            Format::Csv => monitor::export::write_csv(&mut bytes, &run.records, dof)?,
-            // MCAP writes its index by seeking back: build it in memory.
-            Format::Mcap => monitor::export::write_mcap(
-                Cursor::new(&mut bytes),
-                &run.header,
-                &run.records,
-                &run.events,
-            )
-            .context("MCAP export")?,
-        }
-        match &self.out {
-            Some(path) => std::fs::write(path, &bytes)
-                .with_context(|| format!("cannot write {}", path.display())),
-            None => {
-                let mut out = output::stdout();
-                output::unless_closed(out.write_all(&bytes).and_then(|_| out.flush()))
-            }
-        }
+        Ok(())
     }
+}
+
+fn csv(out: impl Write, run: &mut RunReader, header: &RecordingHeader) -> Result<()> {
+    let mut csv = CsvExport::new(out, header.dof as usize)?;
+    while let Some(r) = run.next_cycle()? {
+        csv.row(&r)?;
+    }
+    Ok(csv.finish()?)
+}
+
+/// The cycles of `run` with the events of a second pass over the same files merged in
+/// by time (MCAP readers expect log-time order).
+fn mcap<W: Write + Seek>(
+    mut mcap: McapExport<W>,
+    run: &mut RunReader,
+    recording: &Path,
+) -> Result<()> {
+    let mut events = RunReader::open(recording)?;
+    let mut next_event = events.next_event()?;
+    while let Some(r) = run.next_cycle()? {
+        while let Some(e) = next_event.filter(|e| e.t <= r.t) {
+            mcap.event(&e).context("MCAP export")?;
+            next_event = events.next_event()?;
+        }
+        mcap.cycle(&r).context("MCAP export")?;
+    }
+    while let Some(e) = next_event {
+        mcap.event(&e).context("MCAP export")?;
+        next_event = events.next_event()?;
+    }
+    mcap.finish().context("MCAP export")
 }

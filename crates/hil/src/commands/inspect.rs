@@ -1,12 +1,13 @@
 //! `hil inspect`: what a recording holds: its header, counts, and optionally every cycle
 //! or every event as text (one line each, for grep and plotting tools). A damaged
 //! recording is printed as far as it is intact, and the command then fails naming
-//! where the damage is.
+//! where the damage is. The segment is streamed, never held whole.
 
 use super::output;
 use anyhow::{Result, bail};
 use clap::Args;
-use monitor::RecordItem;
+use monitor::recording::{SegmentReader, SegmentStatus};
+use monitor::{RecordItem, RecordingHeader};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -22,32 +23,60 @@ pub struct InspectCommand {
     pub events: bool,
 }
 
+/// What one pass over the segment counted.
+struct Counts {
+    cycles: u64,
+    events: u64,
+    ended: bool,
+    status: SegmentStatus,
+}
+
 impl InspectCommand {
+    /// Streams the segment: one pass for the counts and the damage, a second for the
+    /// lines (memory does not grow with the recording's length).
     pub fn execute(self) -> Result<()> {
-        let recording = monitor::read_recording_status(&self.recording)?;
-        output::unless_closed(self.print(&recording))?;
-        if let Some(damage) = recording.damage_summary() {
+        let mut reader = SegmentReader::open(&self.recording)?;
+        let mut counts = Counts {
+            cycles: 0,
+            events: 0,
+            ended: false,
+            status: SegmentStatus::default(),
+        };
+        while let Some(item) = reader.next_item()? {
+            match item {
+                RecordItem::Cycle(_) => counts.cycles += 1,
+                RecordItem::Event(_) => counts.events += 1,
+                RecordItem::End(_) => counts.ended = true,
+            }
+        }
+        counts.status = reader.status().clone();
+        let mut out = output::stdout();
+        output::unless_closed(self.print_head(&mut out, reader.header(), &counts))?;
+        if self.cycles || self.events {
+            let mut again = SegmentReader::open(&self.recording)?;
+            while let Some(item) = again.next_item()? {
+                if let Err(e) = self.print_item(&mut out, &item, again.header().dof as usize) {
+                    return output::unless_closed(Err(e));
+                }
+            }
+        }
+        output::unless_closed(out.flush())?;
+        if let Some(damage) = counts.status.damage_summary() {
             bail!("{}: {damage}", self.recording.display());
         }
         Ok(())
     }
 
-    fn print(&self, recording: &monitor::Recording) -> std::io::Result<()> {
-        let mut out = output::stdout();
-        let h = &recording.header;
-        let cycles = recording
-            .items
-            .iter()
-            .filter(|i| matches!(i, RecordItem::Cycle(_)))
-            .count();
-        let events = recording
-            .items
-            .iter()
-            .filter(|i| matches!(i, RecordItem::Event(_)))
-            .count();
+    fn print_head(
+        &self,
+        out: &mut impl Write,
+        h: &RecordingHeader,
+        counts: &Counts,
+    ) -> std::io::Result<()> {
+        let status = &counts.status;
         writeln!(
             out,
-            "# {}: run {} segment {}, {} / {} ({}, {} Hz, {} joints): {cycles} cycles, {events} events{}{}",
+            "# {}: run {} segment {}, {} / {} ({}, {} Hz, {} joints): {} cycles, {} events{}{}",
             self.recording.display(),
             h.run_id,
             h.segment,
@@ -56,15 +85,13 @@ impl InspectCommand {
             h.mode,
             h.rate_hz,
             h.dof,
-            if recording.end().is_some() {
-                ", ended cleanly"
-            } else {
-                ""
-            },
-            if recording.truncated {
+            counts.cycles,
+            counts.events,
+            if counts.ended { ", ended cleanly" } else { "" },
+            if status.truncated {
                 format!(
-                    ", last {} bytes cut off (writer killed)",
-                    recording.truncated_bytes
+                    ", last {} bytes cut off (writer stopped mid-frame)",
+                    status.truncated_bytes
                 )
             } else {
                 String::new()
@@ -75,34 +102,43 @@ impl InspectCommand {
             "# recorded by {} on {} ({} cores, kernel {}) at {} ns since the epoch",
             h.git_revision, h.host.cpu, h.host.cores, h.host.kernel, h.start_unix_ns
         )?;
-        for d in &recording.damage {
+        for d in &status.damage {
             writeln!(
                 out,
                 "# damage at byte {}: {} ({} bytes skipped)",
                 d.offset, d.reason, d.bytes
             )?;
         }
-        let dof = h.dof as usize;
-        for item in &recording.items {
-            match item {
-                RecordItem::Cycle(r) if self.cycles => {
-                    let mut line = format!("{} {:.6} {} {}", r.cycle, r.t, r.latency_ns, r.flags);
-                    let dtilde = r.dtilde();
-                    for values in [&r.q, &r.dq, &r.e1, &r.u, &r.dhat, &dtilde] {
-                        for v in &values[..dof] {
-                            line.push_str(&format!(" {v:.9e}"));
-                        }
-                    }
-                    writeln!(out, "{line}")?;
-                }
-                RecordItem::Event(e) if self.events => writeln!(
-                    out,
-                    "{} {:.6} {} {} {}",
-                    e.cycle, e.t, e.kind, e.source, e.value
-                )?,
-                _ => {}
-            }
+        let more = status.damage_stretches - status.damage.len() as u64;
+        if more > 0 {
+            writeln!(out, "# and {more} more damaged stretch(es)")?;
         }
-        out.flush()
+        Ok(())
+    }
+
+    fn print_item(
+        &self,
+        out: &mut impl Write,
+        item: &RecordItem,
+        dof: usize,
+    ) -> std::io::Result<()> {
+        match item {
+            RecordItem::Cycle(r) if self.cycles => {
+                let mut line = format!("{} {:.6} {} {}", r.cycle, r.t, r.latency_ns, r.flags);
+                let dtilde = r.dtilde();
+                for values in [&r.q, &r.dq, &r.e1, &r.u, &r.dhat, &dtilde] {
+                    for v in &values[..dof] {
+                        line.push_str(&format!(" {v:.9e}"));
+                    }
+                }
+                writeln!(out, "{line}")
+            }
+            RecordItem::Event(e) if self.events => writeln!(
+                out,
+                "{} {:.6} {} {} {}",
+                e.cycle, e.t, e.kind, e.source, e.value
+            ),
+            _ => Ok(()),
+        }
     }
 }

@@ -1,12 +1,16 @@
 //! `hil replay`: a recording's states fed to a fresh controller in one process, and its
 //! torques compared with the recorded ones (per joint max and RMS difference, the first
 //! cycle that differs). `--expect-identical` makes any difference a failure, so CI can
-//! guard a controller change against a recorded run.
+//! guard a controller change against a recorded run, and a recording that covers only
+//! part of the run a failure too unless `--allow-partial`. The recording is streamed
+//! into the controller, never held whole.
 
 use anyhow::{Context, Result};
 use clap::Args;
+use monitor::recording::RunReader;
 use runtime::cli::ExitWith;
-use std::path::PathBuf;
+use runtime::reports::PlantTiming;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Args)]
 pub struct ReplayCommand {
@@ -18,9 +22,14 @@ pub struct ReplayCommand {
     /// Build the controller from this scenario file instead of the recorded scenario.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Exit with status 1 unless every torque equals the recorded one bit for bit.
+    /// Exit with status 1 unless every torque equals the recorded one bit for bit (and,
+    /// without --allow-partial, the recording covers every cycle of the run).
     #[arg(long)]
     pub expect_identical: bool,
+    /// With --expect-identical: accept a recording that covers only part of the run
+    /// (cut short, or cycles not recorded).
+    #[arg(long, visible_alias = "allow-truncated")]
+    pub allow_partial: bool,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -28,13 +37,17 @@ pub struct ReplayCommand {
 
 impl ReplayCommand {
     pub fn execute(self) -> Result<()> {
-        let run = monitor::recording::read_run(&self.recording)?;
-        for note in &run.notes {
-            eprintln!("hil: {note}");
-        }
+        let mut run = RunReader::open(&self.recording)?;
+        let header = run.header().clone();
+        let recorded_scenario = header.scenario().with_context(|| {
+            format!(
+                "{}: the recorded scenario does not load (give one with --scenario)",
+                self.recording.display()
+            )
+        });
         let scenario = match &self.scenario {
             Some(path) => scenario::Scenario::load(path)?,
-            None => run.header.scenario().with_context(|| {
+            None => header.scenario().with_context(|| {
                 format!(
                     "{}: the recorded scenario does not load (give one with --scenario)",
                     self.recording.display()
@@ -44,17 +57,29 @@ impl ReplayCommand {
         let controller = self
             .controller
             .clone()
-            .unwrap_or_else(|| run.header.controller.clone());
-        let report = runner::replay::replay(&run.records, &scenario, &controller)?;
+            .unwrap_or_else(|| header.controller.clone());
+        let mut last_cycle = None;
+        let records = run.cycles().inspect(|r| {
+            if let Ok(r) = r {
+                last_cycle = Some(r.cycle);
+            }
+        });
+        let mut report = runner::replay::replay(records, &scenario, &controller)?;
+        for note in run.notes() {
+            eprintln!("hil: {note}");
+        }
+        report.run_cycles = self.run_cycles(&run, last_cycle, recorded_scenario.as_ref().ok());
         if self.json {
             println!("{}", serde_json::to_string_pretty(&report)?);
         } else {
             println!(
-                "replay of {} ({} / {}, {}) with `{controller}`: {} cycles replayed, {} unanswered, {} controller incarnation(s), {} identical",
+                "replay of {} ({} / {}, {}) with `{controller}`: {} of the run's {} cycles recorded; {} cycles replayed, {} unanswered, {} controller incarnation(s), {} identical",
                 self.recording.display(),
-                run.header.scenario,
-                run.header.controller,
-                run.header.mode,
+                header.scenario,
+                header.controller,
+                header.mode,
+                report.recorded_cycles,
+                report.run_cycles,
                 report.cycles,
                 report.unanswered,
                 report.incarnations,
@@ -89,6 +114,50 @@ impl ReplayCommand {
             }
             .into());
         }
+        if self.expect_identical && report.partial() && !self.allow_partial {
+            return Err(ExitWith {
+                code: 1,
+                message: format!(
+                    "the recording covers {} of the run's {} cycles ({} not recorded): the replay is not of the whole run (--allow-partial accepts it)",
+                    report.recorded_cycles,
+                    report.run_cycles,
+                    report.run_cycles - report.recorded_cycles
+                ),
+            }
+            .into());
+        }
         Ok(())
+    }
+
+    /// The cycles the run had, as `hil report` counts them (docs/ARCHITECTURE.md): the
+    /// recording's ends, the plant's report beside it, the scenario's rate x duration.
+    fn run_cycles(
+        &self,
+        run: &RunReader,
+        last_cycle: Option<u64>,
+        scenario: Option<&scenario::Scenario>,
+    ) -> u64 {
+        let dir = if self.recording.is_dir() {
+            self.recording.as_path()
+        } else {
+            self.recording.parent().unwrap_or(Path::new("."))
+        };
+        let plant = PlantTiming::read(dir).ok();
+        let plant_lost = run
+            .segments()
+            .last()
+            .and_then(|s| s.end.as_ref())
+            .is_some_and(|e| e.plant_lost.is_some());
+        let lost_after = plant_lost.then(|| last_cycle.map_or(0, |c| c + 1));
+        match scenario {
+            Some(s) => {
+                monitor::report::expected_cycles(run.run_end(), plant.as_ref(), lost_after, s)
+            }
+            None => run
+                .run_end()
+                .or(plant.map(|p| p.cycles))
+                .or(lost_after)
+                .unwrap_or(0),
+        }
     }
 }

@@ -302,6 +302,21 @@ fn report(out: &Path, run_id: &str) -> Result<()> {
             ))
         );
     }
-    println!("results: {}", out.display());
+    let r = &summary.recording;
+    if r.unrecorded > 0 || r.writer_error.is_some() {
+        // A run that did not record all of itself does not end on a clean line.
+        println!(
+            "results: {} (recording incomplete: {} of {} cycles recorded, {} not recorded{})",
+            out.display(),
+            r.samples,
+            r.expected,
+            r.unrecorded,
+            r.writer_error
+                .as_ref()
+                .map_or(String::new(), |e| format!(": {e}"))
+        );
+    } else {
+        println!("results: {}", out.display());
+    }
     Ok(())
 }
