@@ -29,7 +29,6 @@ pub use stream::{SegmentReader, SegmentStatus};
 use crate::record::{CycleRecord, EventRecord};
 use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 use serde::{Deserialize, Serialize};
-use std::fs::File;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
