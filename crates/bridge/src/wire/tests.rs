@@ -236,8 +236,7 @@ fn a_torque_across_hosts_keeps_its_stamps_in_order_on_the_plants_clock() {
             torque,
             residence_ns: NO_RESIDENCE,
         };
-        let Frame::Torque { torque: back, .. } = roundtrip(frame, torque_departure, arrival)
-        else {
+        let Frame::Torque { torque: back, .. } = roundtrip(frame, torque_departure, arrival) else {
             panic!("not a torque");
         };
         let stamps = |back: &Torque| CycleStamps {
@@ -247,7 +246,11 @@ fn a_torque_across_hosts_keeps_its_stamps_in_order_on_the_plants_clock() {
             torque_seen_ns: arrival + 1_000,
             ..CycleStamps::default()
         };
-        assert_eq!(stamps(&back).answer_fault(), None, "{controller_minus_plant}: {back:?}");
+        assert_eq!(
+            stamps(&back).answer_fault(),
+            None,
+            "{controller_minus_plant}: {back:?}"
+        );
         assert!(back.received_ns > sent && back.stamp_ns <= arrival);
         // An unset stamp is still caught: zero crosses as zero.
         let unset = Frame::Torque {
@@ -257,8 +260,7 @@ fn a_torque_across_hosts_keeps_its_stamps_in_order_on_the_plants_clock() {
             },
             residence_ns: NO_RESIDENCE,
         };
-        let Frame::Torque { torque: back, .. } = roundtrip(unset, torque_departure, arrival)
-        else {
+        let Frame::Torque { torque: back, .. } = roundtrip(unset, torque_departure, arrival) else {
             panic!("not a torque");
         };
         assert_eq!(stamps(&back).answer_fault(), Some(StampFault::Zero));
