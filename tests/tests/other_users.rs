@@ -284,6 +284,16 @@ fn links_in_an_own_out_directory_are_replaced_by_overwrite_never_followed() {
     assert_eq!(dir_mode, 0o750, "the directory's mode was changed");
 }
 
+/// The pids `processes.json` in `out` names as started.
+fn started_pids(out: &Path) -> Vec<u64> {
+    read_json(&out.join("processes.json"))["started"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["pid"].as_u64().unwrap())
+        .collect()
+}
+
 #[test]
 fn a_reused_out_directory_is_refused_and_overwrite_leaves_one_run_in_it() {
     let base = TempDir::new("reuse-out");
@@ -291,6 +301,7 @@ fn a_reused_out_directory_is_refused_and_overwrite_leaves_one_run_in_it() {
     let first = hil_run(&lockstep_args(&run_id("reuse"), &out_dir, &[]), &[], LONG);
     assert_success(&first, "the first run");
     assert_eq!(out_dir.metadata().unwrap().mode() & 0o777, 0o700);
+    let first_pids = started_pids(&out_dir);
     std::fs::set_permissions(&out_dir, std::fs::Permissions::from_mode(0o755)).unwrap();
 
     let again = hil_run(&lockstep_args(&run_id("reuse"), &out_dir, &[]), &[], LONG);
@@ -305,8 +316,11 @@ fn a_reused_out_directory_is_refused_and_overwrite_leaves_one_run_in_it() {
         !out_dir.join("recording-1.bin").exists(),
         "two runs mixed in one directory"
     );
-    let header = text(&std::fs::read(out_dir.join("processes.json")).unwrap());
-    assert!(header.contains(&id), "processes.json is not the last run's");
+    assert_ne!(
+        started_pids(&out_dir),
+        first_pids,
+        "processes.json is not the last run's"
+    );
     assert_eq!(out_dir.metadata().unwrap().mode() & 0o777, 0o755);
 
     // A directory with files no run writes is not a run's: --overwrite refuses it.
@@ -339,7 +353,12 @@ fn a_run_whose_id_is_a_prefix_of_a_live_run_s_id_leaves_the_live_run_alone() {
             "10",
             &[
                 &TOLERATE_HOST_PAUSES[..],
-                &["--fault", "restart:controller@6"],
+                &[
+                    "--fault",
+                    "kill:controller@5",
+                    "--fault",
+                    "restart:controller@6",
+                ],
             ]
             .concat(),
         )
