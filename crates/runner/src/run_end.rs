@@ -70,7 +70,7 @@ impl EndWatch {
         self.awaited.retain(|a| {
             let greeted = hellos
                 .iter()
-                .any(|&(p, pid, _)| p == a.process && pid == a.pid);
+                .any(|&(p, pid, _)| p == a.process && crate::supervisor::started_by(pid, a.pid));
             let exited = children
                 .0
                 .iter()

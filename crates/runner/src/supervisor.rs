@@ -312,7 +312,7 @@ impl Session<'_> {
             let hello = self
                 .hellos
                 .iter()
-                .find(|&&(p, id, _)| p == process && pid.is_none_or(|pid| pid == id))
+                .find(|&&(p, id, _)| p == process && pid.is_none_or(|pid| started_by(id, pid)))
                 .copied();
             if let Some((_, id, contract)) = hello
                 && contract != CONTRACT_VERSION
@@ -347,6 +347,12 @@ impl Session<'_> {
             std::thread::sleep(Duration::from_millis(2));
         }
     }
+}
+
+/// Whether the process `hello` that said hello is the one started as `started`, or runs
+/// below it (a controller command behind a wrapper that stays, such as `sh -c`).
+pub(crate) fn started_by(hello: u32, started: u32) -> bool {
+    hello == started || runtime::cli::ancestors(hello).contains(&started)
 }
 
 /// Runs one experiment to its end.

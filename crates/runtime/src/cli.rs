@@ -295,7 +295,7 @@ fn die_with_supervisor() {
     // afterwards is the process the pidfd refers to, not a later one with its pid.
     // SAFETY: pidfd_open(2) takes a pid and flags, and returns a descriptor or -1.
     let pidfd = unsafe { libc::syscall(libc::SYS_pidfd_open, supervisor, 0) } as i32;
-    if pidfd < 0 || !ancestors().contains(&supervisor) {
+    if pidfd < 0 || !ancestors(std::process::id()).contains(&(supervisor as u32)) {
         return terminate();
     }
     let watcher = std::thread::Builder::new()
@@ -319,20 +319,19 @@ fn die_with_supervisor() {
     }
 }
 
-/// The pids above this process, its parent first, up to (not including) pid 1.
-fn ancestors() -> Vec<i32> {
-    let parent_of = |pid: i32| -> Option<i32> {
+/// The pids above process `pid`, its parent first, up to (not including) pid 1.
+pub fn ancestors(pid: u32) -> Vec<u32> {
+    let parent_of = |pid: u32| -> Option<u32> {
         let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
         // `pid (comm) state ppid ...`: the command may hold spaces and parentheses.
         let after = &stat[stat.rfind(')')? + 1..];
         after.split_whitespace().nth(1)?.parse().ok()
     };
     let mut found = Vec::new();
-    // SAFETY: getppid cannot fail.
-    let mut pid = unsafe { libc::getppid() };
-    while pid > 1 && !found.contains(&pid) {
-        found.push(pid);
-        pid = parent_of(pid).unwrap_or(0);
+    let mut next = parent_of(pid).unwrap_or(0);
+    while next > 1 && !found.contains(&next) {
+        found.push(next);
+        next = parent_of(next).unwrap_or(0);
     }
     found
 }
