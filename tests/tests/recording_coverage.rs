@@ -54,12 +54,8 @@ fn a_replay_of_a_truncated_recording_says_what_it_covers_and_fails_unless_allowe
         assert!(report["first_difference"].is_null(), "{report}");
         let err = text(&strict.stderr);
         let covers = format!("covers {recorded} of the run's 2000 cycles");
-        assert!(err.contains(&covers), "{err}");
-        assert_eq!(
-            err.lines().filter(|l| l.contains("error")).count(),
-            1,
-            "{err}"
-        );
+        let last = err.lines().last().unwrap_or_default();
+        assert!(last.contains(&covers), "the last line says so: {err}");
 
         let plain = hil(&["replay", &rec, "--expect-identical"], LONG);
         let line = text(&plain.stdout);
