@@ -33,6 +33,21 @@ fn last_line(out: &std::process::Output) -> String {
     text(&out.stderr).lines().last().unwrap_or("").to_string()
 }
 
+/// Asserts that the process a failed run's last line names (`... (pid N) ...`) is gone: a
+/// failed run writes no `processes.json`.
+fn assert_named_gone(line: &str) {
+    let pid: u32 = line
+        .split("(pid ")
+        .nth(1)
+        .and_then(|rest| rest.split(')').next())
+        .and_then(|pid| pid.parse().ok())
+        .unwrap_or_else(|| panic!("no pid in `{line}`"));
+    assert!(
+        !Path::new(&format!("/proc/{pid}")).exists(),
+        "pid {pid} is still running"
+    );
+}
+
 #[test]
 fn a_controller_outliving_the_run_is_stopped_named_and_fails_the_run() {
     let dir = TempDir::new("outlive");
@@ -62,7 +77,7 @@ fn a_controller_outliving_the_run_is_stopped_named_and_fails_the_run() {
     assert_eq!(read_json(&dir.path().join("summary.json"))["cycles"], 1000);
     assert!(took < Duration::from_secs(120), "took {took:?}");
     assert_nothing_left(&id);
-    assert_processes_gone(dir.path());
+    assert_named_gone(&last);
 }
 
 #[test]
@@ -103,7 +118,7 @@ fn a_restarted_controller_that_never_says_hello_is_stopped_and_named() {
         "{stderr}"
     );
     assert_nothing_left(&id);
-    assert_processes_gone(&dir.path().join("out"));
+    assert_named_gone(&last);
 }
 
 #[test]
