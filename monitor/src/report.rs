@@ -267,21 +267,17 @@ mod tests {
         t.finish(expected, telemetry_lost)
     }
 
-    fn at(cycles: &[u64]) -> &[u64] {
-        cycles
-    }
-
     #[test]
     fn unrecorded_cycles_are_counted_and_listed() {
-        let s = recording_summary(&at(&[0, 1, 2, 5, 6, 9]), 12, 4);
+        let s = recording_summary(&[0, 1, 2, 5, 6, 9], 12, 4);
         assert_eq!(s.samples, 6);
         assert_eq!(s.unrecorded, 6);
         assert_eq!(s.unrecorded_ranges, [[3, 4], [7, 8], [10, 11]]);
         assert_eq!(s.lost, 10);
-        let clean = recording_summary(&at(&[0, 1, 2]), 3, 0);
+        let clean = recording_summary(&[0, 1, 2], 3, 0);
         assert_eq!((clean.unrecorded, clean.lost), (0, 0));
         assert!(clean.unrecorded_ranges.is_empty());
-        let late_start = recording_summary(&at(&[1500, 1501]), 1502, 0);
+        let late_start = recording_summary(&[1500, 1501], 1502, 0);
         assert_eq!(late_start.unrecorded_ranges, [[0, 1499]]);
     }
 }

@@ -488,6 +488,8 @@ pub fn hil_peak_rss(args: &[&str], timeout: Duration) -> Measured {
     let scratch = TempDir::new("peak-rss");
     let stderr_path = scratch.path().join("stderr");
     let stderr = std::fs::File::create(&stderr_path).expect("create stderr file");
+    // wait4 reaps it below (for its rusage), so `child` is never waited for there.
+    #[expect(clippy::zombie_processes)]
     let mut child = Command::new(bin_dir().join("hil"))
         .args(args)
         .stdin(Stdio::null())
