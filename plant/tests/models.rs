@@ -39,7 +39,7 @@ fn undamped_one_link_conserves_energy_over_20_s_at_1_khz() {
     assert_eq!(s.run.duration_s, 20.0);
     assert_eq!(s.run.rate_hz, 1000.0);
     // RK4's energy error scales as (h w)^4 with h w ~ 2e-3 here (measured ~6e-14 over
-    // 20 s); 1e-8 is the brief's bound, far above that yet below what a wrong-stage or
+    // 20 s); 1e-8 is the required bound, far above that yet below what a wrong-stage or
     // lower-order defect gives.
     let drift = energy_drift(&s, s.cycles());
     println!("one-link relative energy drift over 20 s: {drift:e}");

@@ -5,7 +5,7 @@
 //! the parent, `mmap(MAP_SHARED)` by both, removed at the end, also on error):
 //!
 //! - line 0: the two sequence words, `ping` (parent -> peer) and `pong` (peer -> parent),
-//!   on the **same** 64-byte cache line: the "one shared cache line". Each hop
+//!   on the **same** 64-byte cache line: the "one shared cache line" target. Each hop
 //!   is one transfer of that line from the writer's core to the spinning reader's.
 //! - lines 1-3: the `State` slot (144 bytes), lines 4-5: the `Torque` slot (88 bytes), so
 //!   the bytes of the framework's real messages cross the cores as in every other

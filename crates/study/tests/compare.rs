@@ -1,4 +1,4 @@
-//! `hil compare` on the paper scenarios: the acceptance criteria for the implicit
+//! `hil compare` on the paper scenarios: the acceptance criteria of the implicit
 //! SMDOB, the exact shape of `compare.json`, and the command end to end.
 
 use std::collections::BTreeSet;
