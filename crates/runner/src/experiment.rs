@@ -2,8 +2,10 @@
 //! out: across the three processes (lockstep or real time) or in one process. `hil run`
 //! builds one from its command line; the benchmark and the soak build them directly.
 
+use crate::fallback_summary::{summary_from_plant, summary_needs_recordings};
 use crate::faults::{Action, Fault};
 use crate::netfaults::NetFault;
+pub use crate::overrides::{Overrides, load_scenario};
 use crate::supervisor::{self, ControllerPlan, Plan};
 use crate::{external, fault_report, inprocess, run_dir};
 use anyhow::{Context, Result, bail};
@@ -480,35 +482,6 @@ impl Experiment {
     }
 }
 
-/// What `hil run`'s command line changes in the scenario file.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Overrides {
-    /// `--rate`: `run.rate_hz`.
-    pub rate: Option<f64>,
-    /// `--duration`: `run.duration_s`.
-    pub duration: Option<f64>,
-    /// `--hold-misses`: `plant.safety.hold_misses` (a noisy host's pauses tolerated).
-    pub hold_misses: Option<u32>,
-}
-
-/// Loads a scenario and applies the overrides, validating the result.
-pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario> {
-    let mut scenario = Scenario::load(path)?;
-    if let Some(rate) = overrides.rate {
-        scenario.run.rate_hz = rate;
-    }
-    if let Some(duration) = overrides.duration {
-        scenario.run.duration_s = duration;
-    }
-    if let Some(hold_misses) = overrides.hold_misses {
-        scenario.plant.safety.hold_misses = hold_misses;
-    }
-    scenario
-        .validate()
-        .map_err(|e| anyhow::anyhow!("{e} (after --rate/--duration/--hold-misses)"))?;
-    Ok(scenario)
-}
-
 /// The directory of this executable, where the three process binaries are built too.
 pub fn bin_dir() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot locate the hil executable")?;
@@ -516,34 +489,4 @@ pub fn bin_dir() -> Result<PathBuf> {
         .parent()
         .context("executable has no directory")?
         .to_path_buf())
-}
-
-/// Whether the live monitor's summary misses part of the run: there is none (the
-/// monitor was killed), several monitors recorded a segment each, or some cycles were
-/// not recorded (the summary from the recordings lists which).
-fn summary_needs_recordings(out: &Path) -> bool {
-    if !out.join(monitor::recording::segment_file(0)).exists() {
-        return false;
-    }
-    match Summary::read_json(out.join("summary.json")) {
-        Err(_) => true,
-        Ok(s) => {
-            s.recording.unrecorded > 0 || out.join(monitor::recording::segment_file(1)).exists()
-        }
-    }
-}
-
-/// A summary from `plant_timing.json` alone, for runs without a monitor or recording.
-fn summary_from_plant(scenario: &Scenario, controller: &str, mode: Mode, out: &Path) -> Result<()> {
-    let Ok(plant) = PlantTiming::read(out) else {
-        return Ok(());
-    };
-    let metrics =
-        monitor::MetricsAccumulator::new(scenario.dof(), scenario.run.duration_s).finish();
-    let mut summary = Summary::new(scenario, controller, mode.as_str(), metrics);
-    summary.cycles = plant.cycles;
-    summary.timing = Some(monitor::Timing::from_plant(&plant));
-    summary.safe_stop_at_end = plant.safe_stop();
-    summary.write_json(out.join("summary.json"))?;
-    Ok(())
 }

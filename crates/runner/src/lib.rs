@@ -15,12 +15,14 @@
 mod children;
 pub mod experiment;
 pub mod external;
+mod fallback_summary;
 pub mod fault_report;
 pub mod faults;
 pub mod inprocess;
 mod logs;
 pub mod netfaults;
 pub mod netns;
+pub mod overrides;
 pub mod pause;
 mod processes_file;
 pub mod replay;
