@@ -90,7 +90,8 @@ impl NetnsPair {
     ) -> Result<()> {
         let endpoint = format!("tcp/{PLANT_ADDR}:{PORT}");
         let spawn = |name, ns: &str, tag: &str, out: &Path, role: &[&str]| -> Result<Side> {
-            // The side's own log goes beside its run directory: `hil run` wants that empty.
+            // The side's own log goes beside its run directory, which `hil run` wants empty
+            // or, with --overwrite, holding only an earlier run of this row.
             let log = out.with_file_name(format!(
                 "{}.hil.log",
                 out.file_name().unwrap_or_default().to_string_lossy()
@@ -103,7 +104,7 @@ impl NetnsPair {
             let child = Command::new("ip")
                 .args(["netns", "exec", ns])
                 .arg(hil)
-                .args(["run", "--quiet", "--run-id", run_id, "--out"])
+                .args(["run", "--quiet", "--overwrite", "--run-id", run_id, "--out"])
                 .arg(out)
                 .args(role)
                 .args(args)
