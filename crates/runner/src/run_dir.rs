@@ -52,8 +52,13 @@ pub enum Reuse {
 pub fn prepare_out_dir(dir: &Path, reuse: Reuse) -> Result<PathBuf> {
     use std::os::unix::fs::{DirBuilderExt, MetadataExt};
     if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create output directory {}", parent.display()))?;
+        std::fs::create_dir_all(parent).with_context(|| {
+            format!(
+                "cannot create output directory {} (its parent {})",
+                dir.display(),
+                parent.display()
+            )
+        })?;
     }
     match std::fs::DirBuilder::new().mode(0o700).create(dir) {
         Ok(()) => {}
