@@ -76,7 +76,12 @@ fn a_bad_address_a_missing_peer_and_another_contract_fail_in_one_line() {
 
     let mut hosts = Hosts::new("badaddr");
     // Each run its own directory: a run never reuses another's.
-    let args = hosts.side_args(&out.path().join("badaddr"), true, "tcp/192.0.2.1:7447", &quick);
+    let args = hosts.side_args(
+        &out.path().join("badaddr"),
+        true,
+        "tcp/192.0.2.1:7447",
+        &quick,
+    );
     let i = hosts.spawn_hil(true, &args);
     let line = error_line(
         &hosts.wait(i, Duration::from_secs(60), true),
