@@ -13,7 +13,7 @@ use runtime::link::{self, Link};
 use runtime::namespace::PeerState;
 use runtime::reports::ControllerStats;
 use runtime::schedule::serve::{Serve, ServeEnd, Supervision};
-use runtime::transport::iceoryx::{IoxControllerPort, WaitConfig};
+use runtime::transport::iceoryx::IoxControllerPort;
 use runtime::wait::WaitStrategy;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -45,12 +45,7 @@ fn run(args: ControllerArgs) -> Result<()> {
         );
     }
     let instance_id = link::instance_id();
-    let wait = WaitConfig {
-        strategy: args.looping.wait,
-        spin_ns: args.run.mode.hybrid_spin_ns(args.state_spin_us * 1000),
-        wake_early_ns: args.wake_early_us * 1000,
-        margin: args.looping.margin,
-    };
+    let wait = args.wait_config();
     let mut port = IoxControllerPort::open(&link, wait, instance_id)?;
     let mut node = ControllerNode::new(control, instance_id);
     let serve = Serve {

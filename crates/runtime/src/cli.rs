@@ -181,6 +181,18 @@ pub struct ControllerArgs {
     pub state_spin_us: u64,
 }
 
+impl ControllerArgs {
+    /// How the controller waits for each state, from its command line.
+    pub fn wait_config(&self) -> crate::transport::iceoryx::WaitConfig {
+        crate::transport::iceoryx::WaitConfig {
+            strategy: self.looping.wait,
+            spin_ns: self.run.mode.hybrid_spin_ns(self.state_spin_us * 1000),
+            wake_early_ns: self.wake_early_us * 1000,
+            margin: self.looping.margin,
+        }
+    }
+}
+
 /// The recorder and live view of a HIL run.
 #[derive(Debug, Clone, PartialEq, Parser, Serialize)]
 #[command(name = "monitor", version, about)]

@@ -16,7 +16,7 @@ use runtime::cli::{ControllerArgs, run_main};
 use runtime::link::{self, Link};
 use runtime::node::{Answered, ControllerCycle};
 use runtime::schedule::serve::{Serve, Supervision};
-use runtime::transport::iceoryx::{IoxControllerPort, WaitConfig};
+use runtime::transport::iceoryx::IoxControllerPort;
 use std::process::ExitCode;
 
 /// The torque it commands on every joint.
@@ -49,12 +49,7 @@ fn run() -> Result<()> {
         args.run.mode.delivery(),
     )?;
     let instance_id = link::instance_id();
-    let wait = WaitConfig {
-        strategy: args.looping.wait,
-        spin_ns: args.run.mode.hybrid_spin_ns(args.state_spin_us * 1000),
-        wake_early_ns: args.wake_early_us * 1000,
-        margin: args.looping.margin,
-    };
+    let wait = args.wait_config();
     let mut port = IoxControllerPort::open(&link, wait, instance_id)?;
     let mut liar = Liar {
         plant: Plant::from_scenario(&scenario),
