@@ -11,6 +11,7 @@ use runtime::clock::{now_ns, process_cpu_ns};
 use runtime::delay::DelayInjector;
 use runtime::link::{self, Link};
 use runtime::namespace::PeerState;
+use runtime::peer_liveness::{PeerLiveness, PeerLoss};
 use runtime::reports::ControllerStats;
 use runtime::schedule::serve::{Serve, ServeEnd, Supervision};
 use runtime::transport::iceoryx::IoxControllerPort;
@@ -62,6 +63,7 @@ fn run(args: ControllerArgs) -> Result<()> {
             .map(|spec| DelayInjector::new(spec, instance_id)),
         last_seq: None,
         last_heard: Instant::now(),
+        plant: PeerLiveness::default(),
         stall_reported: false,
         loss_reported: false,
     };
@@ -107,6 +109,8 @@ struct PlantWatch<'a> {
     injector: Option<DelayInjector>,
     last_seq: Option<u64>,
     last_heard: Instant,
+    /// The looks at the plant's node (absent on a two-host run's controller host).
+    plant: PeerLiveness,
     stall_reported: bool,
     loss_reported: bool,
 }
@@ -132,6 +136,13 @@ impl Supervision<IoxControllerPort> for PlantWatch<'_> {
     }
 
     fn answered(&mut self, state: &State) {
+        if self.last_seq.is_none() {
+            // One look after the first answer: whether the plant's node is on this host
+            // at all, so its absence can later mean a death rather than another host.
+            if let Ok(look) = self.link.peer(Process::Plant) {
+                let _ = self.plant.observe(look);
+            }
+        }
         self.last_heard = Instant::now();
         self.stall_reported = false;
         self.last_seq = Some(state.seq);
@@ -142,12 +153,12 @@ impl Supervision<IoxControllerPort> for PlantWatch<'_> {
             return Ok(Some("run ended".to_string()));
         }
         let k = self.last_seq.unwrap_or(0);
-        let lost = match self.link.peer(Process::Plant)? {
-            PeerState::Dead(pid) => Some((format!("process {pid} died"), format!("pid {pid}"))),
-            // Its dead node is removed by the first process that leaves the run: a plant
-            // that sent states and is gone without ending the run died.
-            PeerState::Absent if self.last_seq.is_some() => {
-                // A plant that ended the run between the two looks is not lost.
+        let lost = match self.plant.observe(self.link.peer(Process::Plant)?) {
+            Some(PeerLoss::Died { pid }) => {
+                Some((format!("process {pid} died"), format!("pid {pid}")))
+            }
+            Some(PeerLoss::Vanished) => {
+                // A plant that ended the run between the looks is not lost.
                 if port.run_ended()? {
                     return Ok(Some("run ended".to_string()));
                 }
@@ -156,7 +167,7 @@ impl Supervision<IoxControllerPort> for PlantWatch<'_> {
                     "gone".to_string(),
                 ))
             }
-            _ => None,
+            None => None,
         };
         if let Some((how, short)) = lost {
             if !self.loss_reported {

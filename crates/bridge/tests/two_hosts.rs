@@ -68,6 +68,12 @@ fn real_time_run(
         &[],
         Duration::from_secs(120),
     );
+    if !(p.status.success() && c.status.success()) {
+        // What a failure on another machine needs to be understood from its log alone.
+        for dir in [plant.path(), controller.path()] {
+            eprintln!("{}", side_report(dir));
+        }
+    }
     assert_ok(&p, "plant host");
     assert_ok(&c, "controller host");
     let summary = read_json(&plant.path().join("summary.json"));
@@ -77,6 +83,34 @@ fn real_time_run(
         controller,
         summary,
     }
+}
+
+/// One side's faults section and the last lines of each process log in `dir`.
+fn side_report(dir: &Path) -> String {
+    let mut report = format!("== {}\n", dir.display());
+    if let Ok(summary) = std::fs::read_to_string(dir.join("summary.json"))
+        && let Ok(summary) = serde_json::from_str::<Value>(&summary)
+    {
+        report += &format!("faults: {:#}\n", summary["faults"]);
+    }
+    let mut logs: Vec<_> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "log"))
+        .collect();
+    logs.sort();
+    for log in logs {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        report += &format!("-- {}\n", log.display());
+        for line in &lines[lines.len().saturating_sub(15)..] {
+            report += line;
+            report.push('\n');
+        }
+    }
+    report
 }
 
 /// A cycle without what the clock decides: its stamps, the measured latency, which

@@ -8,7 +8,8 @@
 //!   threads), direct calls (in one thread), a Unix socket (a baseline).
 //! - [`link`], [`namespace`], [`run_files`]: the iceoryx2 wiring (node, ports, QoS), a
 //!   run's namespace (prefix, nodes alive or dead, cleanup) and its files (whose run,
-//!   whose user); [`stall_guard`]: a bound on iceoryx2 calls that could wait forever.
+//!   whose user); [`peer_liveness`]: what a look at a peer's node tells;
+//!   [`stall_guard`]: a bound on iceoryx2 calls that could wait forever.
 //! - [`wait`]: how a process waits for the sample it needs next (event, spin, hybrid);
 //!   [`margin`]: how early it wakes before a sample or tick is due (adaptive).
 //! - [`clock`], [`realtime`]: `CLOCK_MONOTONIC` time, absolute sleeps, pinning,
@@ -40,6 +41,7 @@ pub mod margin;
 pub mod namespace;
 pub mod node;
 pub mod out_file;
+pub mod peer_liveness;
 pub mod realtime;
 pub mod reports;
 pub mod run_files;

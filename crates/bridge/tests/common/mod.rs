@@ -19,23 +19,19 @@ pub const PLANT_ADDR: &str = "169.254.71.1";
 pub const CONTROLLER_ADDR: &str = "169.254.71.2";
 pub const PORT: u16 = 7447;
 
-/// The bridge built, beside the other binaries (this test's own workspace builds it;
-/// the harness of the main workspace builds the rest).
+/// The directory of the binaries: cargo builds this package's `hil-bridge` for its
+/// tests into the same target directory as the main workspace's binaries (a nested
+/// `cargo build` would resolve other features and rebuild zenoh).
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = hil_tests::bin_dir().to_path_buf();
-        let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-            .args(["build", "--quiet", "--release", "--manifest-path"])
-            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml"))
-            .arg("--target-dir")
-            .arg(hil_tests::workspace_dir().join("target"))
-            .status()
-            .expect("run cargo build");
-        assert!(status.success(), "building the bridge failed");
+        let bridge = Path::new(env!("CARGO_BIN_EXE_hil-bridge"));
         assert!(
-            dir.join("hil-bridge").exists(),
-            "hil-bridge not built in {}",
+            bridge.parent() == Some(dir.as_path()),
+            "hil-bridge was built in {}, not beside the other binaries in {}: pass \
+             --target-dir target",
+            bridge.display(),
             dir.display()
         );
         dir
