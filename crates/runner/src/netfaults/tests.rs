@@ -1,6 +1,9 @@
 //! Parsing the network faults, reading nftables' counters, the report's rows.
 
+use super::shaper::dropped;
 use super::*;
+use ipc_types::messages::{EventKind, EventRecord, Process};
+use monitor::faults::InjectionReport;
 
 #[test]
 fn parses_the_three_network_faults() {
