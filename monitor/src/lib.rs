@@ -41,10 +41,11 @@ pub use metrics::{
     hf_share_u,
 };
 pub use record::{CycleRecord, EventRecord};
-pub use recorder::{Keep, Recorder};
+pub use recorder::{Recorder, RecordsKept};
 pub use recording::{
-    Damage, Full, Host, RecordItem, Recording, RecordingError, RecordingHeader, RecordingStats,
-    RecordingWriter, SegmentEnd, read_recording, read_recording_status, read_segments,
+    Damage, Host, ItemDropped, RecordItem, Recording, RecordingError, RecordingHeader,
+    RecordingStats, RecordingWriter, SegmentEnd, read_recording, read_recording_status,
+    read_segments,
 };
 pub use summary::{LatencyUs, ProcessMap, RecordingSummary, Summary, SummaryError, Timing};
 pub use truth::TruthModel;

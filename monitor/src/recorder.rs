@@ -19,7 +19,7 @@ pub const MAX_EVENTS: usize = 100_000;
 
 /// Which records the recorder keeps in memory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Keep {
+pub enum RecordsKept {
     /// Every record (an in-process run that returns them).
     All,
     /// A bounded, evenly spaced sample for the figures ([`FigureSample`]).
@@ -68,11 +68,16 @@ impl Sink {
 impl Recorder {
     /// A recorder for `scenario`, giving up on a cycle's telemetry once the plant is
     /// `lag` cycles further (`u64::MAX`: never, as lockstep must).
-    pub fn new(scenario: &Scenario, lag: u64, keep: Keep, writer: Option<RecordingWriter>) -> Self {
+    pub fn new(
+        scenario: &Scenario,
+        lag: u64,
+        keep: RecordsKept,
+        writer: Option<RecordingWriter>,
+    ) -> Self {
         let dof = scenario.dof();
         let records = match keep {
-            Keep::All => FigureSample::every(),
-            Keep::ForFigures => FigureSample::for_run(scenario.cycles()),
+            RecordsKept::All => FigureSample::every(),
+            RecordsKept::ForFigures => FigureSample::for_run(scenario.cycles()),
         };
         Recorder {
             joiner: Joiner::new(TruthModel::from_scenario(scenario), lag),
@@ -90,7 +95,7 @@ impl Recorder {
     }
 
     /// A recorder fed one whole cycle at a time, in order (the direct transport).
-    pub fn in_order(scenario: &Scenario, keep: Keep) -> Self {
+    pub fn in_order(scenario: &Scenario, keep: RecordsKept) -> Self {
         let mut r = Recorder::new(scenario, u64::MAX, keep, None);
         r.drain_on_truth = true;
         r
@@ -264,7 +269,8 @@ mod tests {
         let header = RecordingHeader::new(&scenario, "smdob", "lockstep", 0, "live-lost");
         let sink = WriteLimit::new(std::io::sink(), 100_000);
         let writer = RecordingWriter::spawn_into("full.bin".into(), sink, header, 1 << 16).unwrap();
-        let mut recorder = Recorder::new(&scenario, u64::MAX, Keep::ForFigures, Some(writer));
+        let mut recorder =
+            Recorder::new(&scenario, u64::MAX, RecordsKept::ForFigures, Some(writer));
         let taken = 5000;
         for k in 0..taken {
             feed(&mut recorder, k);

@@ -136,7 +136,7 @@ impl SegmentEnd {
 /// reports). It is counted in [`RecordingWriter::dropped`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("recording channel full: item dropped")]
-pub struct Full;
+pub struct ItemDropped;
 
 /// The writer thread stopped before the end (an I/O error: a full disk, say): what it
 /// had written, and why it stopped.
@@ -286,12 +286,12 @@ impl RecordingWriter {
     /// Queues one item without blocking. Items wait in the current block while the
     /// writer thread is behind; once it is `capacity` items behind, the item is dropped
     /// and counted.
-    pub fn send(&mut self, item: RecordItem) -> Result<(), Full> {
+    pub fn send(&mut self, item: RecordItem) -> Result<(), ItemDropped> {
         let cycle = u64::from(matches!(item, RecordItem::Cycle(_)));
         if (self.pending.items() >= self.capacity && !self.hand_off()) || !self.encode(&item) {
             self.dropped += 1;
             self.dropped_cycles += cycle;
-            return Err(Full);
+            return Err(ItemDropped);
         }
         self.accepted_cycles += cycle;
         self.pending.since.get_or_insert_with(Instant::now);

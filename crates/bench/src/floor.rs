@@ -18,7 +18,7 @@
 //! after acquiring `ping = i`, which the parent released after it had finished reading
 //! the torque of round `i - 1`. So every slot access happens-before the next one.
 
-use crate::peer::{AtPath, PeerRole, Rounds};
+use crate::peer::{PathPeerArgs, PeerRole, Rounds};
 use crate::{
     Conditions, LatencyResult, Peer, SpinBudget, bench_state, bench_torque, peer_setup,
     signal_ready, time_round_trips, unique_name, wait_for_parent_to_finish, warmup_rounds,
@@ -134,9 +134,9 @@ pub fn measure(n: usize) -> Result<LatencyResult> {
     let shm = ShmFile::create()?;
     let map = Mapping::new(&shm.file)?;
     let conditions = Conditions::apply();
-    let mut peer = Peer::spawn(&PeerRole::Floor(AtPath {
+    let mut peer = Peer::spawn(&PeerRole::Floor(PathPeerArgs {
         path: shm.path.clone(),
-        rounds: Rounds::of(n),
+        rounds: Rounds::on_peer_cpu(n),
     }))?;
     let report = peer.wait_ready()?;
 

@@ -24,7 +24,7 @@ pub use self::cyclictest::{CyclictestRun, INSTALL_HINT, cyclictest, cyclictest_v
 pub use self::floor_plan::FloorPlan;
 pub use self::gap_probe::{CoreGaps, GapProbe, probe_gaps};
 pub use self::pause_floor::PauseFloor;
-pub use self::window::{Expected, HostWindow};
+pub use self::window::{HostFloor, HostWindow};
 use serde::Serialize;
 
 /// Cores the loop runs on (plant, controller), and so the cores the floor is measured on.

@@ -7,10 +7,11 @@
 //! - [`RawWait::Event`]: publish + notify; the other side blocks on its listener, then
 //!   receives (and blocks again if the wake-up was stale).
 //!
-//! The peer loans its reply sample before it waits (measured here: saves ~0.3 us per hop);
-//! the parent's timed interval starts before it loans the state, so its loan is counted.
+//! The peer loans its reply sample before it waits, so the loan is off its answer's
+//! path (docs/REALTIME.md); the parent's timed interval starts before it loans the
+//! state, so its loan is counted.
 
-use crate::peer::{InRun, PeerRole, Rounds};
+use crate::peer::{PeerRole, Rounds, RunPeerArgs};
 use crate::{
     Conditions, LatencyResult, Peer, RawWait, SpinBudget, bench_state, bench_torque, peer_setup,
     signal_ready, time_round_trips, unique_name, wait_for_parent_to_finish, warmup_rounds,
@@ -93,10 +94,10 @@ pub fn measure(n: usize, wait: RawWait) -> Result<LatencyResult> {
         )),
     };
     let conditions = Conditions::apply();
-    let mut peer = Peer::spawn(&PeerRole::IceoryxRaw(InRun {
+    let mut peer = Peer::spawn(&PeerRole::IceoryxRaw(RunPeerArgs {
         run_id: run_id.clone(),
         wait,
-        rounds: Rounds::of(n),
+        rounds: Rounds::on_peer_cpu(n),
     }))?;
     let report = peer.wait_ready()?;
     // The peer created its ports before it said ready; a sample sent to a port not yet

@@ -10,7 +10,7 @@
 //! No monitor streams are carried (the socket cannot, and the thread variant leaves them
 //! out to match), so compare these rows with `hil run --no-monitor`.
 
-use crate::host::{Expected, HostWindow};
+use crate::host::{HostFloor, HostWindow};
 use crate::peer::{PeerRole, SocketController, set_fifo};
 use crate::uds::{SocketDir, accept_peer};
 use crate::{Conditions, LatencyResult, Peer, peer_setup, signal_ready, wait_for_parent_to_finish};
@@ -76,13 +76,13 @@ pub struct LoopResult {
     pub hops_us: Option<runtime::timing::HopsUs>,
     /// The host's floor beside the run (real time only).
     #[serde(flatten)]
-    pub host: Expected,
+    pub host: HostFloor,
 }
 
 impl LoopResult {
     /// Sets the host's floor measured around this run.
-    pub fn beside(mut self, host: &HostWindow) -> LoopResult {
-        self.host = self.host.beside(host, self.wall_s);
+    pub fn with_host_floor(mut self, host: &HostWindow) -> LoopResult {
+        self.host = self.host.with_window(host, self.wall_s);
         self
     }
 }
@@ -179,7 +179,7 @@ impl<'a> Setup<'a> {
             ),
             misses_by_cause: counters.misses_by_cause,
             hops_us: counters.hops_us,
-            host: Expected::of_streaks(&crate::periodic::miss_streaks_ns(node.events())),
+            host: HostFloor::from_miss_streaks(&crate::periodic::miss_streaks_ns(node.events())),
         }
     }
 }

@@ -396,14 +396,14 @@ pub struct Rounds {
 
 impl Rounds {
     /// `n` rounds with the peer on [`PEER_CPU`].
-    pub fn of(n: usize) -> Rounds {
+    pub fn on_peer_cpu(n: usize) -> Rounds {
         Rounds { n, cpu: PEER_CPU }
     }
 }
 
 /// The peer's side of a ping-pong through the file or socket at `path`.
 #[derive(Debug, Clone, PartialEq, clap::Args, Serialize)]
-pub struct AtPath {
+pub struct PathPeerArgs {
     #[arg(long)]
     pub path: PathBuf,
     #[command(flatten)]
@@ -412,7 +412,7 @@ pub struct AtPath {
 
 /// The raw iceoryx2 peer of run `run_id`.
 #[derive(Debug, Clone, PartialEq, clap::Args, Serialize)]
-pub struct InRun {
+pub struct RunPeerArgs {
     #[arg(long)]
     pub run_id: String,
     #[arg(long, value_enum)]
@@ -446,11 +446,11 @@ pub struct SocketController {
 #[serde(rename_all = "kebab-case")]
 pub enum PeerRole {
     /// Answer pings on a shared cache line in the file `--path`.
-    Floor(AtPath),
+    Floor(PathPeerArgs),
     /// Answer states with torques over iceoryx2 in run `--run-id`.
-    IceoryxRaw(InRun),
+    IceoryxRaw(RunPeerArgs),
     /// Answer states with torques over the Unix socket `--path`.
-    Uds(AtPath),
+    Uds(PathPeerArgs),
     /// Run the controller node answering the plant over the Unix socket `--path`.
     UdsController(SocketController),
     /// Burn CPU until killed (see [`hog`]).
@@ -496,11 +496,11 @@ mod tests {
     #[test]
     fn roles_survive_their_command_line() {
         for role in [
-            PeerRole::Floor(AtPath {
+            PeerRole::Floor(PathPeerArgs {
                 path: "/dev/shm/x".into(),
-                rounds: Rounds::of(20),
+                rounds: Rounds::on_peer_cpu(20),
             }),
-            PeerRole::IceoryxRaw(InRun {
+            PeerRole::IceoryxRaw(RunPeerArgs {
                 run_id: "r".into(),
                 wait: RawWait::Event,
                 rounds: Rounds { n: 5, cpu: 0 },

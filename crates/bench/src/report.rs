@@ -10,7 +10,7 @@ mod tables;
 pub mod targets;
 
 use crate::LatencyResult;
-use crate::host::{Expected, HostWindow};
+use crate::host::{HostFloor, HostWindow};
 use crate::loops::LoopResult;
 use crate::suite::BenchOptions;
 use anyhow::{Context, Result};
@@ -32,7 +32,7 @@ pub struct Machine {
 }
 
 impl Machine {
-    pub fn this() -> Machine {
+    pub fn current() -> Machine {
         let cpu = std::fs::read_to_string("/proc/cpuinfo")
             .ok()
             .and_then(|t| {
@@ -83,15 +83,15 @@ pub struct ProcessRun {
     pub misses_by_cause: MissCauses,
     /// The host's floor beside the run.
     #[serde(flatten)]
-    pub host: Expected,
+    pub host: HostFloor,
     /// Cycles the monitor recorded (every cycle, when it ran and lost none).
     pub recorded: u64,
 }
 
 impl ProcessRun {
     /// Sets the host's floor measured around this run.
-    pub fn beside(mut self, host: &HostWindow) -> ProcessRun {
-        self.host = self.host.beside(host, self.wall_s);
+    pub fn with_host_floor(mut self, host: &HostWindow) -> ProcessRun {
+        self.host = self.host.with_window(host, self.wall_s);
         self
     }
 
@@ -127,7 +127,7 @@ impl ProcessRun {
             realtime: plant.realtime.clone(),
             latency_curve_us: plant.round_trip_curve_us.clone(),
             misses_by_cause: plant.counters.misses_by_cause,
-            host: Expected::of_streaks(&crate::periodic::miss_streaks_ns(&plant.events)),
+            host: HostFloor::from_miss_streaks(&crate::periodic::miss_streaks_ns(&plant.events)),
             recorded,
         }
     }
@@ -185,7 +185,7 @@ impl Default for HostGroup {
     }
 }
 
-/// A target of the issues, with its verdict and the numbers behind it.
+/// One of the bench's targets (docs/REALTIME.md), with its verdict and its numbers.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Target {
     pub target: String,
@@ -259,7 +259,7 @@ impl BenchReport {
             .try_into()
             .expect("four baselines: floor, iceoryx2 spin, iceoryx2 event, socket");
         let mut report = BenchReport {
-            machine: Machine::this(),
+            machine: Machine::current(),
             duration_s: opts.duration_s,
             round_trips: opts.round_trips,
             floor,

@@ -41,16 +41,16 @@ fn user_hz() -> f64 {
 
 /// Steal time read at the start of a window.
 #[derive(Debug, Clone)]
-pub struct Since(Option<Vec<f64>>);
+pub struct StealMark(Option<Vec<f64>>);
 
-impl Since {
-    pub fn now() -> Since {
-        Since(read_ms(Path::new("/"), &crate::host::CORES))
+impl StealMark {
+    pub fn now() -> StealMark {
+        StealMark(read_ms(Path::new("/"), &crate::host::CORES))
     }
 
     /// The steal since then, the loop's cores summed (ms); `None` if unreadable.
     pub fn ms(&self) -> Option<f64> {
-        let now = Since::now().0?;
+        let now = StealMark::now().0?;
         let then = self.0.as_ref()?;
         Some(now.iter().zip(then).map(|(n, t)| (n - t).max(0.0)).sum())
     }
@@ -59,15 +59,19 @@ impl Since {
 /// The host's steal from the loop's cores during a run and during cyclictest's windows
 /// beside it (both cores summed, ms).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct StealBeside {
+pub struct StealTime {
     pub run_ms: f64,
     pub cyclictest_ms: f64,
 }
 
-impl StealBeside {
+impl StealTime {
     /// From the three windows' readings; `None` if any was unreadable.
-    pub fn of(run: Option<f64>, before: Option<f64>, after: Option<f64>) -> Option<StealBeside> {
-        Some(StealBeside {
+    pub fn from_windows(
+        run: Option<f64>,
+        before: Option<f64>,
+        after: Option<f64>,
+    ) -> Option<StealTime> {
+        Some(StealTime {
             run_ms: run?,
             cyclictest_ms: before? + after?,
         })
@@ -124,16 +128,16 @@ mod tests {
             first.iter().zip(&second).all(|(a, b)| a <= b),
             "{first:?} {second:?}"
         );
-        assert!(Since::now().ms().is_some());
+        assert!(StealMark::now().ms().is_some());
     }
 
     #[test]
     fn counts_scale_with_the_runs_steal_and_not_from_too_little() {
-        let s = StealBeside::of(Some(300.0), Some(100.0), Some(50.0)).unwrap();
+        let s = StealTime::from_windows(Some(300.0), Some(100.0), Some(50.0)).unwrap();
         assert_eq!(s.cyclictest_ms, 150.0);
         assert_eq!(s.scale(60), Some(120.0));
-        let quiet = StealBeside::of(Some(300.0), Some(20.0), Some(20.0)).unwrap();
+        let quiet = StealTime::from_windows(Some(300.0), Some(20.0), Some(20.0)).unwrap();
         assert_eq!(quiet.scale(60), None);
-        assert_eq!(StealBeside::of(None, Some(1.0), Some(1.0)), None);
+        assert_eq!(StealTime::from_windows(None, Some(1.0), Some(1.0)), None);
     }
 }

@@ -141,14 +141,14 @@ fn two_namespaces_missing() -> Option<String> {
 }
 
 /// A real-time run with the host's floor measured around it.
-struct Beside<'a> {
+struct FlooredRuns<'a> {
     opts: &'a BenchOptions,
     out: &'a Path,
     floor: FloorPlan,
     host: HostGroup,
 }
 
-impl Beside<'_> {
+impl FlooredRuns<'_> {
     fn floor<T>(
         &mut self,
         name: &str,
@@ -156,7 +156,7 @@ impl Beside<'_> {
         run: impl FnOnce() -> Result<T>,
     ) -> Result<(T, HostWindow)> {
         let dir = self.out.join("host").join(name);
-        let (result, window) = self.floor.around(rate_hz, &dir, run)?;
+        let (result, window) = self.floor.measure(rate_hz, &dir, run)?;
         self.host.windows.insert(name.to_string(), window.clone());
         Ok((result, window))
     }
@@ -175,7 +175,7 @@ impl Beside<'_> {
                 configure(e)
             })
         })?;
-        Ok(run.beside(&window))
+        Ok(run.with_host_floor(&window))
     }
 
     /// The loop at 1 kHz with a live view (`hil top --headless`) attached.
@@ -183,7 +183,7 @@ impl Beside<'_> {
         let (opts, out) = (self.opts, self.out);
         let (run, window) =
             self.floor(name, 1000.0, || crate::viewer::watched_run(opts, out, name))?;
-        Ok(run.beside(&window))
+        Ok(run.with_host_floor(&window))
     }
 
     /// The loop over another transport at 1 kHz.
@@ -194,7 +194,7 @@ impl Beside<'_> {
     ) -> Result<LoopResult> {
         crate::progress(&format!("bench: {name}"));
         let (result, window) = self.floor(name, 1000.0, run)?;
-        Ok(result.beside(&window))
+        Ok(result.with_host_floor(&window))
     }
 }
 
@@ -281,7 +281,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         in_process_cycles_per_s: loops::in_process(&opts.scenario, &opts.controller)?,
     };
 
-    let mut beside = Beside {
+    let mut floored = FlooredRuns {
         opts,
         out: &out,
         floor: FloorPlan::for_run(opts.duration_s, DEFAULT_FIFO_PRIORITY),
@@ -290,45 +290,45 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     let mut realtime = Vec::new();
     for &rate in &opts.rates {
         let rate_hz = f64::from(rate);
-        realtime.push(beside.process_run(&format!("realtime-{rate}"), rate_hz, |_| {})?);
+        realtime.push(floored.process_run(&format!("realtime-{rate}"), rate_hz, |_| {})?);
     }
     let mut variants = vec![
-        beside.process_run("realtime-1000-no-monitor", 1000.0, |e| e.monitor = false)?,
-        beside.process_run("realtime-1000-spin", 1000.0, |e| {
+        floored.process_run("realtime-1000-no-monitor", 1000.0, |e| e.monitor = false)?,
+        floored.process_run("realtime-1000-spin", 1000.0, |e| {
             e.knobs.wait = WaitStrategy::Spin
         })?,
-        beside.process_run("realtime-1000-event", 1000.0, |e| {
+        floored.process_run("realtime-1000-event", 1000.0, |e| {
             e.knobs.wait = WaitStrategy::Event
         })?,
         {
             let _hog = Hog::start(2)?;
-            beside.process_run("realtime-1000-hog", 1000.0, |_| {})?
+            floored.process_run("realtime-1000-hog", 1000.0, |_| {})?
         },
         // The live view attached (compare its misses with realtime-1000's).
-        beside.watched_run("realtime-1000-viewer")?,
+        floored.watched_run("realtime-1000-viewer")?,
     ];
     // The adaptive margins against the fixed ones they adapt below, at the fastest rate
     // (where a fixed margin costs the most CPU).
     if let Some(&fastest) = opts.rates.iter().max() {
-        variants.push(beside.process_run(
+        variants.push(floored.process_run(
             &format!("realtime-{fastest}-fixed-margin"),
             f64::from(fastest),
             |e| e.knobs.margin = MarginMode::Fixed,
         )?);
     }
     if StressNg::version().is_ok() {
-        let plan = beside.floor;
+        let plan = floored.floor;
         let timeout_s = (plan.run_s + 2.0 * plan.probe_s + 60.0) as u64;
         let _stress = StressNg::start(2, timeout_s)?;
-        variants.push(beside.process_run("realtime-1000-stress-ng", 1000.0, |_| {})?);
+        variants.push(floored.process_run("realtime-1000-stress-ng", 1000.0, |_| {})?);
     }
     // The same loop across two network namespaces (the bridge over a veth pair).
     let name = "realtime-1000-two-namespaces";
     match two_namespaces_missing() {
         Some(why) => eprintln!("bench: {name} skipped: {why}"),
         None => {
-            let (run, window) = beside.floor(name, 1000.0, || two_namespaces(opts, &out, name))?;
-            variants.push(run.beside(&window));
+            let (run, window) = floored.floor(name, 1000.0, || two_namespaces(opts, &out, name))?;
+            variants.push(run.with_host_floor(&window));
         }
     }
     let one_khz = LoopSpec {
@@ -338,15 +338,15 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
     };
     let (scenario_path, controller) = (&opts.scenario, opts.controller.as_str());
     let transports: Vec<LoopResult> = vec![
-        beside.loop_run("uds-loop-1000", || {
+        floored.loop_run("uds-loop-1000", || {
             loops::over_uds(scenario_path, controller, one_khz)
         })?,
-        beside.loop_run("iceoryx2-local-loop-1000", || {
+        floored.loop_run("iceoryx2-local-loop-1000", || {
             loops::over_local(scenario_path, controller, one_khz, WaitStrategy::Hybrid)
         })?,
     ];
 
-    let host = beside.host;
+    let host = floored.host;
     let report = BenchReport::new(
         opts, baselines, lockstep, realtime, variants, transports, host,
     );

@@ -6,7 +6,7 @@
 //! The socket lives in a private directory (`$TMPDIR/hil-bench-uds-<pid>-<k>`, mode 0700),
 //! removed at the end, also on error.
 
-use crate::peer::{AtPath, PeerRole, Rounds};
+use crate::peer::{PathPeerArgs, PeerRole, Rounds};
 use crate::{
     Conditions, LatencyResult, Peer, bench_state, bench_torque, peer_setup, signal_ready,
     time_round_trips, unique_name, wait_for_parent_to_finish, warmup_rounds,
@@ -74,9 +74,9 @@ pub fn measure(n: usize) -> Result<LatencyResult> {
     let dir = SocketDir::create()?;
     let listener = UnixListener::bind(dir.socket())?;
     let conditions = Conditions::apply();
-    let mut peer = Peer::spawn(&PeerRole::Uds(AtPath {
+    let mut peer = Peer::spawn(&PeerRole::Uds(PathPeerArgs {
         path: dir.socket(),
-        rounds: Rounds::of(n),
+        rounds: Rounds::on_peer_cpu(n),
     }))?;
     let report = peer.wait_ready()?;
     let mut stream = accept_peer(&listener)?;

@@ -6,7 +6,7 @@
 use anyhow::Result;
 use controller::{Controller, ControllerNode};
 use monitor::metrics::Metrics;
-use monitor::{CycleRecord, Keep, Recorder};
+use monitor::{CycleRecord, Recorder, RecordsKept};
 use plant::PlantNode;
 use runtime::reports::PlantTiming;
 use runtime::schedule::{Lockstep, Schedule};
@@ -28,7 +28,7 @@ pub struct InProcessRun {
 
 /// Runs `scenario` with controller `name` in one thread, keeping every record or only
 /// the figures' sample.
-pub fn run(scenario: &Scenario, name: &str, keep: Keep) -> Result<InProcessRun> {
+pub fn run(scenario: &Scenario, name: &str, keep: RecordsKept) -> Result<InProcessRun> {
     run_with(scenario, name, keep, 0)
 }
 
@@ -37,7 +37,7 @@ pub fn run(scenario: &Scenario, name: &str, keep: Keep) -> Result<InProcessRun> 
 pub fn run_with(
     scenario: &Scenario,
     name: &str,
-    keep: Keep,
+    keep: RecordsKept,
     latency_ns: u64,
 ) -> Result<InProcessRun> {
     let controller = ControllerNode::new(Controller::from_scenario(scenario, name)?, 1);

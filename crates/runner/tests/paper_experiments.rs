@@ -2,7 +2,7 @@
 //! SMDOB must beat the same law without it by two orders of magnitude, and its
 //! estimate must converge.
 
-use monitor::Keep;
+use monitor::RecordsKept;
 use runner::inprocess;
 use scenario::Scenario;
 
@@ -29,8 +29,8 @@ fn rms_dtilde(run: &inprocess::InProcessRun, j: usize, from: f64, to: f64) -> f6
 fn smdob_tracks_at_least_100x_better_than_pd_on_every_joint_of_both_scenarios() {
     for name in ["one_link", "two_link"] {
         let scenario = paper(name);
-        let smdob = inprocess::run(&scenario, "smdob", Keep::ForFigures).unwrap();
-        let pd = inprocess::run(&scenario, "pd", Keep::ForFigures).unwrap();
+        let smdob = inprocess::run(&scenario, "smdob", RecordsKept::ForFigures).unwrap();
+        let pd = inprocess::run(&scenario, "pd", RecordsKept::ForFigures).unwrap();
         for j in 0..scenario.dof() {
             let (s, p) = (
                 smdob.metrics.tracking.rms_e1_second_half[j],
@@ -46,19 +46,19 @@ fn smdob_tracks_at_least_100x_better_than_pd_on_every_joint_of_both_scenarios() 
     }
 }
 
-/// The issue asks that dtilde's second-half RMS be far below its RMS over the first
-/// second. Measured at 1 kHz, the paper's SMDOB discretised explicitly (`smdob`)
-/// decays only to a chattering band (sign term times the sample period, amplified by
-/// the slow `l1` loop): one-link 7.8e-2 -> 5.7e-2, two-link 1.9e-1 -> 1.6e-1 and
-/// 3.8e-1 -> 1.0e-1. The implicit discretisation of the same observer converges 20-100x
-/// below. So: `smdob` must decay, `smdob-implicit` must converge at least 10x.
+/// dtilde's second-half RMS must be far below its RMS over the first second (the
+/// README's "The discretisation matters"). At 1 kHz the paper's SMDOB discretised
+/// explicitly (`smdob`) decays only to a chattering band (sign term times the sample
+/// period, amplified by the slow `l1` loop); the implicit discretisation of the same
+/// observer converges far below it (the README has the numbers). So: `smdob` must
+/// decay, `smdob-implicit` must converge at least 10x.
 #[test]
 fn dtilde_decays_for_smdob_and_converges_far_below_for_its_implicit_form() {
     for name in ["one_link", "two_link"] {
         let scenario = paper(name);
         let duration = scenario.run.duration_s;
         for (controller, factor) in [("smdob", 1.0), ("smdob-implicit", 10.0)] {
-            let run = inprocess::run(&scenario, controller, Keep::All).unwrap();
+            let run = inprocess::run(&scenario, controller, RecordsKept::All).unwrap();
             for j in 0..scenario.dof() {
                 let first_second = rms_dtilde(&run, j, 0.0, 1.0);
                 let second_half = run.metrics.estimation.rms_dtilde_second_half[j];
@@ -80,7 +80,7 @@ fn pd_baseline_leaves_the_uncertainty_uncompensated() {
     // Figures 2 and 4: without the estimate, dtilde is the whole lumped uncertainty and
     // the error settles far from zero.
     let scenario = paper("two_link");
-    let run = inprocess::run(&scenario, "pd", Keep::All).unwrap();
+    let run = inprocess::run(&scenario, "pd", RecordsKept::All).unwrap();
     assert!(run.records.iter().all(|r| r.dhat.iter().all(|&d| d == 0.0)));
     assert!(
         run.metrics
@@ -94,8 +94,8 @@ fn pd_baseline_leaves_the_uncertainty_uncompensated() {
 #[test]
 fn in_process_runs_are_deterministic() {
     let scenario = paper("two_link");
-    let a = inprocess::run(&scenario, "smdob", Keep::All).unwrap();
-    let b = inprocess::run(&scenario, "smdob", Keep::All).unwrap();
+    let a = inprocess::run(&scenario, "smdob", RecordsKept::All).unwrap();
+    let b = inprocess::run(&scenario, "smdob", RecordsKept::All).unwrap();
     // Every value but the stamps, which are the clock's.
     let unstamped = |records: &[monitor::CycleRecord]| -> Vec<monitor::CycleRecord> {
         records

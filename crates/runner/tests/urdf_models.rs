@@ -3,7 +3,7 @@
 //! 7-joint arm with nominal masses 20 % off the SMDOB tracks far better than the same law
 //! without it.
 
-use monitor::Keep;
+use monitor::RecordsKept;
 use monitor::metrics::Metrics;
 use runner::inprocess;
 use scenario::Scenario;
@@ -45,8 +45,12 @@ fn paper_experiments_from_urdf_reproduce_the_hand_coded_numbers() {
     for (hand, urdf) in [("one_link", "one_link_urdf"), ("two_link", "two_link_urdf")] {
         let (a, b) = (scenario(hand), scenario(urdf));
         for name in controller::registry::names() {
-            let ma = inprocess::run(&a, name, Keep::ForFigures).unwrap().metrics;
-            let mb = inprocess::run(&b, name, Keep::ForFigures).unwrap().metrics;
+            let ma = inprocess::run(&a, name, RecordsKept::ForFigures)
+                .unwrap()
+                .metrics;
+            let mb = inprocess::run(&b, name, RecordsKept::ForFigures)
+                .unwrap()
+                .metrics;
             let (na, nb) = (numbers(&ma), numbers(&mb));
             assert_eq!(na.len(), nb.len());
             for ((label, x), (_, y)) in na.iter().zip(&nb) {
@@ -65,8 +69,8 @@ fn paper_experiments_from_urdf_reproduce_the_hand_coded_numbers() {
 
 /// scenarios/panda.toml: 7 joints, nominal masses and inertias 20 % off, a torque
 /// disturbance on every joint. `smdob` and `smdob-implicit` must track at least 50x better
-/// than `pd` (second-half RMS e1, every joint). Measured: smdob 207-335x,
-/// smdob-implicit 460-960x.
+/// than `pd` (second-half RMS e1, every joint); the ratios reached are in the README's
+/// seven-joint table.
 #[test]
 fn smdob_tracks_the_7_joint_arm_at_least_50x_better_than_pd() {
     let s = scenario("panda");
@@ -77,9 +81,13 @@ fn smdob_tracks_the_7_joint_arm_at_least_50x_better_than_pd() {
         controller::warnings(&s, "smdob"),
         s.warnings()
     );
-    let pd = inprocess::run(&s, "pd", Keep::ForFigures).unwrap().metrics;
+    let pd = inprocess::run(&s, "pd", RecordsKept::ForFigures)
+        .unwrap()
+        .metrics;
     for name in ["smdob", "smdob-implicit"] {
-        let m = inprocess::run(&s, name, Keep::ForFigures).unwrap().metrics;
+        let m = inprocess::run(&s, name, RecordsKept::ForFigures)
+            .unwrap()
+            .metrics;
         let ratios: Vec<f64> = (0..7)
             .map(|j| pd.tracking.rms_e1_second_half[j] / m.tracking.rms_e1_second_half[j])
             .collect();

@@ -2,7 +2,7 @@
 
 use crate::plan::*;
 use anyhow::{Context, Result, bail};
-use monitor::{CycleRecord, Keep};
+use monitor::{CycleRecord, RecordsKept};
 use runner::inprocess::{self, InProcessRun};
 use runner::run_dir;
 use scenario::Scenario;
@@ -91,7 +91,7 @@ pub fn run_scenario(
         let s = at_rate(scenario, *rate)?;
         let mut row = Vec::new();
         for name in names {
-            let run = inprocess::run(&s, name, Keep::All)
+            let run = inprocess::run(&s, name, RecordsKept::All)
                 .with_context(|| format!("{} / {name} at {rate} Hz", scenario.name))?;
             row.push((name.clone(), ControllerMetrics::of_run(&run, &s)));
             if *rate == TABLE_RATE_HZ && keep.contains(name) {

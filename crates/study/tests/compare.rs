@@ -180,7 +180,7 @@ fn quick_compare_writes_json_markdown_and_figures() {
     let mut s = compare::load_scenario(&scenario_path("two_link"), false).unwrap();
     s.run.duration_s = compare::QUICK_DURATION_S;
     let reference = ControllerMetrics::of_run(
-        &runner::inprocess::run(&s, "sto", monitor::Keep::All).unwrap(),
+        &runner::inprocess::run(&s, "sto", monitor::RecordsKept::All).unwrap(),
         &s,
     );
     let in_memory = written

@@ -11,7 +11,7 @@ use ipc_types::services::MONITOR_BUFFER;
 use monitor::faults::Faults;
 use monitor::pace::DrainPace;
 use monitor::recording::{WriteLimit, write_limit_from_env};
-use monitor::{Keep, Recorder, RecordingHeader, RecordingWriter, SegmentEnd, Summary};
+use monitor::{Recorder, RecordingHeader, RecordingWriter, RecordsKept, SegmentEnd, Summary};
 use runtime::cli::{Mode, MonitorArgs, run_main};
 use runtime::link::{self, Link};
 use runtime::namespace::PeerState;
@@ -66,7 +66,7 @@ fn run(args: MonitorArgs) -> Result<()> {
         Mode::Lockstep => u64::MAX,
         Mode::Realtime => ((scenario.run.rate_hz * 0.05) as u64).max(64),
     };
-    let mut recorder = Recorder::new(&scenario, lag, Keep::ForFigures, Some(writer));
+    let mut recorder = Recorder::new(&scenario, lag, RecordsKept::ForFigures, Some(writer));
     let mut watch = Watch::new(&args);
     let mut live = Live::new();
     let mut wait = Wait::new(mode, scenario.run.rate_hz);

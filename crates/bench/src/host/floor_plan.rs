@@ -2,7 +2,7 @@
 //! steal time, before, during and after it.
 
 use super::{CyclictestRun, HostWindow, Measured, cyclictest, probe_gaps};
-use crate::steal::{self, StealBeside};
+use crate::steal::{self, StealTime};
 use anyhow::{Context, Result};
 use std::path::Path;
 
@@ -42,7 +42,7 @@ impl FloorPlan {
 
     /// Measures the floor around `run`, a real-time run of the loop at `rate_hz` whose
     /// files go to `dir` (created if missing).
-    pub fn around<T>(
+    pub fn measure<T>(
         &self,
         rate_hz: f64,
         dir: &Path,
@@ -52,15 +52,15 @@ impl FloorPlan {
         let host_dir = dir.join("host");
         std::fs::create_dir_all(&host_dir)
             .with_context(|| format!("cannot create {}", host_dir.display()))?;
-        let since = steal::Since::now();
+        let since = steal::StealMark::now();
         let cyclictest_before = self.cyclictest(period_us, &host_dir, "before");
         let steal_before = since.ms();
         let probe_before = probe_gaps(self.probe_s, period_us, self.priority)?;
-        let since = steal::Since::now();
+        let since = steal::StealMark::now();
         let result = run()?;
         let steal_run = since.ms();
         let probe_after = probe_gaps(self.probe_s, period_us, self.priority)?;
-        let since = steal::Since::now();
+        let since = steal::StealMark::now();
         let cyclictest_after = self.cyclictest(period_us, &host_dir, "after");
         let steal_after = since.ms();
         let window = HostWindow {
@@ -68,7 +68,7 @@ impl FloorPlan {
             cyclictest_after,
             probe_before,
             probe_after,
-            steal: StealBeside::of(steal_run, steal_before, steal_after),
+            steal: StealTime::from_windows(steal_run, steal_before, steal_after),
         };
         runtime::reports::write_json(&host_dir.join("host.json"), &window)?;
         Ok((result, window))

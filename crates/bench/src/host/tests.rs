@@ -3,7 +3,7 @@
 use super::cyclictest::{CyclictestJson, CyclictestThread, summarise};
 use super::gap_probe::count_gaps;
 use super::*;
-use crate::steal::StealBeside;
+use crate::steal::StealTime;
 use std::cell::Cell;
 
 /// (cycles, max us, histogram bins as (us, count)) of one cyclictest thread.
@@ -80,16 +80,18 @@ fn the_window_expects_both_halves_and_nothing_when_one_is_missing() {
         cyclictest_after: Measured::Measured(run(3)),
         probe_before: probe.clone(),
         probe_after: probe,
-        steal: StealBeside::of(Some(120.0), Some(40.0), Some(20.0)),
+        steal: StealTime::from_windows(Some(120.0), Some(40.0), Some(20.0)),
     };
     assert_eq!(w.misses_expected(), Some(5));
     // The host took twice as much during the run as beside it: twice the deadlines.
-    let e = Expected::default().beside(&w, 10.0);
+    let e = HostFloor::default().with_window(&w, 10.0);
     let passed = w.deadlines_passed().unwrap();
     assert_eq!(e.deadlines_at_run_steal, Some(2.0 * passed as f64));
     w.steal = None;
     assert_eq!(
-        Expected::default().beside(&w, 10.0).deadlines_at_run_steal,
+        HostFloor::default()
+            .with_window(&w, 10.0)
+            .deadlines_at_run_steal,
         None
     );
     w.cyclictest_after = Measured::NotMeasured {

@@ -2,7 +2,7 @@
 
 use super::{CyclictestRun, GapProbe, Measured, PauseFloor};
 use crate::periodic::Phase;
-use crate::steal::StealBeside;
+use crate::steal::StealTime;
 use serde::Serialize;
 
 /// The floor around one real-time run: cyclictest and the probe, before and after.
@@ -14,7 +14,7 @@ pub struct HostWindow {
     pub probe_after: GapProbe,
     /// The host's steal time from the loop's cores during the run and during
     /// cyclictest's windows; `None` where `/proc/stat` has none.
-    pub steal: Option<StealBeside>,
+    pub steal: Option<StealTime>,
 }
 
 impl HostWindow {
@@ -67,7 +67,7 @@ impl HostWindow {
 
 /// What the host's floor around a run expects of it: a real-time row's `host_*` fields.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct Expected {
+pub struct HostFloor {
     /// cyclictest's wake-ups later than the deadline beside the run, both threads summed
     /// over a window equal to the run's (`None`: not measured, or lockstep).
     #[serde(rename = "host_misses_expected")]
@@ -88,26 +88,26 @@ pub struct Expected {
     pub periodic_misses: Option<Phase>,
     /// The host's steal time from the loop's cores during the run and beside it.
     #[serde(rename = "host_steal_ms")]
-    pub steal: Option<StealBeside>,
+    pub steal: Option<StealTime>,
     /// The deadlines cyclictest's late wake-ups passed, scaled to the run's own steal:
     /// the floor of the misses measured across the run itself, not only beside it.
     #[serde(rename = "host_deadlines_at_run_steal")]
     pub deadlines_at_run_steal: Option<f64>,
 }
 
-impl Expected {
+impl HostFloor {
     /// A row's fields before the host's floor is known: the period its own miss streaks
     /// keep to (`streaks_ns`: when each began).
-    pub fn of_streaks(streaks_ns: &[u64]) -> Expected {
-        Expected {
+    pub fn from_miss_streaks(streaks_ns: &[u64]) -> HostFloor {
+        HostFloor {
             periodic_misses: crate::periodic::strongest(streaks_ns),
-            ..Expected::default()
+            ..HostFloor::default()
         }
     }
 
     /// The same with the host's floor measured around the run.
-    pub fn beside(self, window: &HostWindow, run_s: f64) -> Expected {
-        Expected {
+    pub fn with_window(self, window: &HostWindow, run_s: f64) -> HostFloor {
+        HostFloor {
             misses: window.misses_expected(),
             deadlines_passed: window.deadlines_passed(),
             probe_gaps: Some(window.probe_gaps_expected(run_s)),

@@ -3,7 +3,7 @@
 
 use super::BenchReport;
 use super::tables::f;
-use crate::host::Expected;
+use crate::host::HostFloor;
 use runtime::timing::MissCauses;
 
 impl BenchReport {
@@ -185,5 +185,5 @@ pub(super) struct Row<'a> {
     pub(super) misses: u64,
     pub(super) causes: &'a MissCauses,
     pub(super) hops: Option<runtime::timing::HopsUs>,
-    pub(super) host: Expected,
+    pub(super) host: HostFloor,
 }

@@ -41,9 +41,9 @@ fn run(name: &str, misses: u64, cpu: f64) -> ProcessRun {
         realtime: RealtimeReport::default(),
         latency_curve_us: Vec::new(),
         misses_by_cause: MissCauses::default(),
-        host: Expected {
+        host: HostFloor {
             misses: Some(3),
-            ..Expected::default()
+            ..HostFloor::default()
         },
         recorded: 60_000,
     }

@@ -217,7 +217,7 @@ pub struct ScenarioTimes {
 fn bench_scenario(s: &scenario::Scenario, name: &str) -> Result<ScenarioTimes> {
     let plant_period = plant::model::bench::plant_period(s, SAMPLES);
     let controller_step = controller::bench::controller_step(s, name, SAMPLES)?;
-    let run = runner::inprocess::run(s, name, monitor::Keep::ForFigures)?;
+    let run = runner::inprocess::run(s, name, monitor::RecordsKept::ForFigures)?;
     let algorithms = match &s.plant.model {
         scenario::ModelConfig::Urdf(u) => Some(dynamics::bench::measure(&u.robot(), SAMPLES)),
         _ => None,

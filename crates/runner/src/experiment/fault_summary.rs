@@ -5,7 +5,7 @@ use super::{ControllerSource, Experiment};
 use crate::faults::Action;
 use crate::{external, fault_report, inprocess, supervisor};
 use anyhow::Result;
-use monitor::Keep;
+use monitor::RecordsKept;
 use scenario::Scenario;
 use std::path::Path;
 
@@ -32,7 +32,7 @@ impl Experiment {
         };
         let tracking = if let (true, Some(name)) = (restarted, reference_controller) {
             let from = 0.75 * scenario.run.duration_s;
-            let reference = inprocess::run(scenario, name, Keep::All)?;
+            let reference = inprocess::run(scenario, name, RecordsKept::All)?;
             fault_report::recorded_rms_e1_from(out, scenario.dof(), from).map(|after| {
                 (
                     after,

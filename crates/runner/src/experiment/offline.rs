@@ -4,7 +4,7 @@
 use super::Experiment;
 use crate::inprocess;
 use anyhow::Result;
-use monitor::{Keep, Summary};
+use monitor::{RecordsKept, Summary};
 use runtime::reports::SafeStop;
 use scenario::Scenario;
 use std::path::Path;
@@ -16,7 +16,8 @@ impl Experiment {
         out: &Path,
     ) -> Result<Option<SafeStop>> {
         let latency = self.lockstep_latency.unwrap_or_default().0;
-        let run = inprocess::run_with(scenario, &self.controller, Keep::ForFigures, latency)?;
+        let run =
+            inprocess::run_with(scenario, &self.controller, RecordsKept::ForFigures, latency)?;
         let mut summary = Summary::new(scenario, &self.controller, "offline", run.metrics);
         summary.recording.samples = run.cycles;
         // One thread: the answer carries its state's stamp, so there is no latency to
