@@ -3,9 +3,9 @@
 //!
 //! A monitor that wakes on its own clock drifts through every phase of the loop's cycle,
 //! and a wake-up that lands in the few microseconds when the plant or the controller
-//! runs on the same core delays that cycle (a context switch and a cold cache): at
-//! 1 kHz, a 20 us drain every 1.05 ms overlaps the loop's active window in about one
-//! cycle in 40, which is the loop's p99. Waking at `tick + period / 2` keeps it out.
+//! runs on the same core delays that cycle (a context switch and a cold cache), often
+//! enough to set the loop's p99 (docs/REALTIME.md). Waking at `tick + period / 2` keeps
+//! it out.
 
 /// Drains at most this often (in ns): the live view and the plant's watch need no more.
 const MIN_INTERVAL_NS: u64 = 1_000_000;

@@ -21,7 +21,8 @@
 //! fails (a drop guard), and dies with its parent (`PR_SET_PDEATHSIG`).
 //!
 //! Both sides of every measurement hold the PM QoS request `/dev/cpu_dma_latency = 0`
-//! (on this VM it makes sleeping wake-ups 3-4x faster) and a 1 ns timer slack, whether
+//! (shallow idle states make sleeping wake-ups faster: docs/REALTIME.md) and a 1 ns
+//! timer slack, whether
 //! or not the measurement sleeps, so all baselines run under the same conditions. The
 //! PM QoS request is system-wide and lasts for the life of the process that holds it.
 

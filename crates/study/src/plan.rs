@@ -26,8 +26,8 @@ pub const SWEEP_CONTROLLERS: [&str; 2] = ["smdob", "smdob-implicit"];
 pub const HF_CUTOFF_HZ: f64 = 20.0;
 /// `--quick` duration of every scenario (s).
 pub const QUICK_DURATION_S: f64 = 10.0;
-/// Highest accepted `--rates` entry: every run keeps its records (for the spectrum), about
-/// 0.6 kB per cycle, so 20 kHz over a 40 s scenario is already ~0.5 GB.
+/// Highest accepted `--rates` entry: every run keeps all its records in memory (for the
+/// spectrum), so memory grows with rate times duration.
 pub const MAX_RATE_HZ: u32 = 20_000;
 /// The metric keys of every controller entry of `compare.json`, in report order.
 pub const METRIC_KEYS: [&str; 6] = [

@@ -38,7 +38,8 @@ pub enum FigureError {
 }
 
 /// Most points drawn per line: min-max decimation to this many keeps chattering
-/// envelopes and spikes visible while a 400k-cycle run still draws in well under 1 s.
+/// envelopes and spikes visible while the drawing time stays bounded whatever the
+/// run's length.
 const MAX_POINTS: usize = 4000;
 const FONT: &str = "sans-serif";
 const PALETTE: [RGBColor; 6] = [
