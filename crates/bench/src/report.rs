@@ -1,8 +1,16 @@
 //! The benchmark's results, typed: `bench.json` (every number), `bench.md` (the tables
 //! and the targets' verdicts) and `latency.png` (the latency curves).
+//!
+//! - [`targets`]: the targets as data, judged and rendered by one function;
+//! - `tables`: the Markdown tables of the latencies and the lockstep rates;
+//! - `host_tables`: the real-time rows against the host's floor, by cause of miss.
+
+mod host_tables;
+mod tables;
+pub mod targets;
 
 use crate::LatencyResult;
-use crate::host::{Expected, HostWindow};
+use crate::host::{HostFloor, HostWindow};
 use crate::loops::LoopResult;
 use crate::suite::BenchOptions;
 use anyhow::{Context, Result};
@@ -24,7 +32,7 @@ pub struct Machine {
 }
 
 impl Machine {
-    pub fn this() -> Machine {
+    pub fn current() -> Machine {
         let cpu = std::fs::read_to_string("/proc/cpuinfo")
             .ok()
             .and_then(|t| {
@@ -75,15 +83,15 @@ pub struct ProcessRun {
     pub misses_by_cause: MissCauses,
     /// The host's floor beside the run.
     #[serde(flatten)]
-    pub host: Expected,
+    pub host: HostFloor,
     /// Cycles the monitor recorded (every cycle, when it ran and lost none).
     pub recorded: u64,
 }
 
 impl ProcessRun {
     /// Sets the host's floor measured around this run.
-    pub fn beside(mut self, host: &HostWindow) -> ProcessRun {
-        self.host = self.host.beside(host, self.wall_s);
+    pub fn with_host_floor(mut self, host: &HostWindow) -> ProcessRun {
+        self.host = self.host.with_window(host, self.wall_s);
         self
     }
 
@@ -119,7 +127,7 @@ impl ProcessRun {
             realtime: plant.realtime.clone(),
             latency_curve_us: plant.round_trip_curve_us.clone(),
             misses_by_cause: plant.counters.misses_by_cause,
-            host: Expected::of_streaks(&crate::periodic::miss_streaks_ns(&plant.events)),
+            host: HostFloor::from_miss_streaks(&crate::periodic::miss_streaks_ns(&plant.events)),
             recorded,
         }
     }
@@ -177,7 +185,7 @@ impl Default for HostGroup {
     }
 }
 
-/// A target of the issues, with its verdict and the numbers behind it.
+/// One of the bench's targets (docs/REALTIME.md), with its verdict and its numbers.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Target {
     pub target: String,
@@ -251,7 +259,7 @@ impl BenchReport {
             .try_into()
             .expect("four baselines: floor, iceoryx2 spin, iceoryx2 event, socket");
         let mut report = BenchReport {
-            machine: Machine::this(),
+            machine: Machine::current(),
             duration_s: opts.duration_s,
             round_trips: opts.round_trips,
             floor,
@@ -278,216 +286,6 @@ impl BenchReport {
     /// The host's floor around the run called `name`.
     fn window(&self, name: &str) -> Option<&HostWindow> {
         self.host.windows.get(name)
-    }
-
-    /// The targets, each with its verdict.
-    fn judge(&self) -> Vec<Target> {
-        let mut targets = Vec::new();
-        let mut target = |name: String, reached: Option<bool>, detail: String| {
-            targets.push(Target {
-                target: name,
-                reached,
-                detail,
-            })
-        };
-        let not_measured = || format!("not measured: {}", self.host.cyclictest);
-        let d = self.duration_s;
-        let raw = &self.iceoryx2_raw;
-        if let Some(r) = self.at_rate(1000) {
-            if let Some(passed) = r.host.deadlines_passed {
-                target(
-                    format!(
-                        "1 kHz misses over {d} s within the deadlines cyclictest's late wake-ups passed"
-                    ),
-                    Some(r.misses <= passed),
-                    format!(
-                        "{} misses vs {passed} deadlines passed by cyclictest's wake-ups later than 1 ms (it skips the periods a stall covers; the loop runs each)",
-                        r.misses
-                    ),
-                );
-            }
-            if let (Some(scaled), Some(steal)) = (r.host.deadlines_at_run_steal, r.host.steal) {
-                target(
-                    format!(
-                        "1 kHz misses over {d} s within cyclictest's deadlines passed, at the host's steal during the run"
-                    ),
-                    Some(r.misses as f64 <= scaled),
-                    format!(
-                        "{} misses vs {scaled:.0}: {} deadlines passed beside it while the host stole {:.0} ms of the two cores, {:.0} ms during the run",
-                        r.misses,
-                        r.host.deadlines_passed.unwrap_or(0),
-                        steal.cyclictest_ms,
-                        steal.run_ms
-                    ),
-                );
-            }
-            match r.host.misses {
-                Some(expected) => target(
-                    format!("1 kHz misses over {d} s with the monitor within the host's expected"),
-                    Some(r.misses <= expected),
-                    format!(
-                        "{} misses vs {expected} cyclictest wake-ups later than 1 ms beside it (probe: {:.0} gaps)",
-                        r.misses,
-                        r.host.probe_gaps.unwrap_or(0.0)
-                    ),
-                ),
-                None => target(
-                    "1 kHz misses within the host's expected".into(),
-                    None,
-                    not_measured(),
-                ),
-            }
-            let causes = &r.misses_by_cause;
-            let classified = causes.classified();
-            target(
-                "every 1 kHz miss classified".into(),
-                Some(classified == r.misses),
-                format!("{classified} of {} misses: {}", r.misses, causes.describe()),
-            );
-            let window = self.window(&r.name);
-            for (name, pick, factor, ours) in [
-                (
-                    "1 kHz p99.9 within cyclictest's p99.9 (same cores, same run)",
-                    (|c: &crate::host::CyclictestRun| c.p999_us) as fn(&_) -> f64,
-                    1.0,
-                    r.p999_us,
-                ),
-                (
-                    "1 kHz p99 within half of cyclictest's p99",
-                    |c| c.p99_us,
-                    0.5,
-                    r.p99_us,
-                ),
-            ] {
-                match window.and_then(|w| w.cyclictest_us(pick)) {
-                    Some(host) => target(
-                        name.into(),
-                        Some(ours <= factor * host),
-                        format!("{ours:.2} us vs {factor} x {host:.2} us"),
-                    ),
-                    None => target(name.into(), None, not_measured()),
-                }
-            }
-            if let Some(floor) = r.host.pause_floor {
-                // Beyond the probe's grid, any p99 is within what the pauses impose.
-                let allowed = floor
-                    .p99_independent_us
-                    .map_or(f64::INFINITY, |x| r.p50_us + x);
-                target(
-                    "1 kHz p99 within p50 + what the host's pauses alone impose at p99".into(),
-                    Some(r.p99_us <= allowed),
-                    format!(
-                        "{:.2} us vs {:.2} + {} us (the probe's pause floor beside it)",
-                        r.p99_us,
-                        r.p50_us,
-                        floor.p99_range()
-                    ),
-                );
-            }
-            target(
-                "1 kHz p50 within 2x of raw iceoryx2 busy-poll".into(),
-                Some(r.p50_us <= 2.0 * raw.p50_us),
-                format!("{:.2} us vs 2 x {:.2} us", r.p50_us, raw.p50_us),
-            );
-            target(
-                "1 kHz p99 below the Unix socket's p50".into(),
-                Some(r.p99_us < self.uds_raw.p50_us),
-                format!("{:.2} us vs {:.2} us", r.p99_us, self.uds_raw.p50_us),
-            );
-            target(
-                "1 kHz p99.9 below the Unix socket's p99".into(),
-                Some(r.p999_us < self.uds_raw.p99_us),
-                format!("{:.2} us vs {:.2} us", r.p999_us, self.uds_raw.p99_us),
-            );
-            target(
-                "plant and controller each below 15% of a core at 1 kHz (hybrid)".into(),
-                Some(r.cpu_plant < 0.15 && r.cpu_controller < 0.15),
-                format!(
-                    "plant {:.1}%, controller {:.1}%",
-                    r.cpu_plant * 100.0,
-                    r.cpu_controller * 100.0
-                ),
-            );
-        }
-        if let Some(r) = self.at_rate(10_000) {
-            let cpu = format!(
-                "plant {:.1}%, controller {:.1}%",
-                r.cpu_plant * 100.0,
-                r.cpu_controller * 100.0
-            );
-            match r.host.misses {
-                Some(expected) => target(
-                    format!("10 kHz misses over {d} s within 1.5x the host's expected"),
-                    Some(r.misses as f64 <= 1.5 * expected as f64),
-                    format!(
-                        "{} misses vs 1.5 x {expected} cyclictest wake-ups later than 100 us",
-                        r.misses
-                    ),
-                ),
-                None => target(
-                    "10 kHz misses within 1.5x the host's expected".into(),
-                    None,
-                    not_measured(),
-                ),
-            }
-            target(
-                "plant and controller each below 70% of a core at 10 kHz".into(),
-                Some(r.cpu_plant < 0.7 && r.cpu_controller < 0.7),
-                cpu,
-            );
-        }
-        for adaptive in &self.realtime {
-            let fixed_name = format!("{}-fixed-margin", adaptive.name);
-            let Some(fixed) = self.variants.iter().find(|v| v.name == fixed_name) else {
-                continue;
-            };
-            let cpu = |r: &ProcessRun| r.cpu_plant + r.cpu_controller;
-            let slack = adaptive.host.misses.unwrap_or(0);
-            target(
-                format!(
-                    "{}: adaptive margins cost less CPU than fixed, with no more misses than fixed + the host's expected",
-                    adaptive.name
-                ),
-                Some(cpu(adaptive) < cpu(fixed) && adaptive.misses <= fixed.misses + slack),
-                format!(
-                    "CPU {:.1}% vs {:.1}% (plant + controller), misses {} vs {} (+{slack})",
-                    cpu(adaptive) * 100.0,
-                    cpu(fixed) * 100.0,
-                    adaptive.misses,
-                    fixed.misses
-                ),
-            );
-        }
-        let l = &self.lockstep;
-        let raw_rate = 1e6 / raw.p50_us.max(1e-9);
-        target(
-            "lockstep, three processes, at least 0.5x the raw busy-poll round-trip rate".into(),
-            Some(l.three_processes_cycles_per_s >= 0.5 * raw_rate),
-            format!(
-                "{:.0} cycles/s (median of {}) vs 0.5 x {raw_rate:.0} (1 / {:.2} us); \
-                 without the monitor {:.0}",
-                l.three_processes_cycles_per_s,
-                l.three_processes_runs.len(),
-                raw.p50_us,
-                l.no_monitor_cycles_per_s
-            ),
-        );
-        target(
-            "lockstep at least 100 000 cycles/s with three processes".into(),
-            Some(l.three_processes_cycles_per_s >= 100_000.0),
-            format!(
-                "{:.0} cycles/s ({:.0}% of in-process {:.0})",
-                l.three_processes_cycles_per_s,
-                100.0 * l.three_processes_cycles_per_s / l.in_process_cycles_per_s,
-                l.in_process_cycles_per_s
-            ),
-        );
-        target(
-            "lockstep: the monitor recorded every cycle".into(),
-            Some(l.recorded == l.cycles && l.lost == 0),
-            format!("{} of {} cycles, {} lost", l.recorded, l.cycles, l.lost),
-        );
-        targets
     }
 
     /// `bench.json`, `bench.md` and `latency.png` into `out`.
@@ -528,315 +326,7 @@ impl BenchReport {
         )?;
         Ok(())
     }
-
-    /// The tables and verdicts as Markdown.
-    pub fn markdown(&self) -> String {
-        let m = &self.machine;
-        let mut md = format!(
-            "# hil bench\n\nMachine: {} ({} cores, kernel {}). Real-time runs of {} s; \
-             ping-pongs of {} round trips; two-link SMDOB.\n\n",
-            m.cpu, m.cores, m.kernel, self.duration_s, self.round_trips
-        );
-        md += "## Round trip, two processes pinned to cores 0 and 1 (us)\n\n\
-               | method | p50 | p99 | p99.9 | p99.99 | max |\n|---|---:|---:|---:|---:|---:|\n";
-        for (name, x) in [
-            ("shared cache line (floor)", &self.floor),
-            ("iceoryx2 raw, busy-poll", &self.iceoryx2_raw),
-            ("iceoryx2 raw, event wake-up", &self.iceoryx2_event),
-            ("Unix socket, blocking reads", &self.uds_raw),
-        ] {
-            md += &format!(
-                "| {name} | {} | {} | {} | {} | {} |\n",
-                f(x.p50_us),
-                f(x.p99_us),
-                f(x.p999_us),
-                f(x.p9999_us),
-                f(x.max_us)
-            );
-        }
-        md += "\n## The control loop (plant -> controller -> plant), round trip: state sent -> \
-               torque seen by the plant (us); send-to-send p50: state sent -> torque sent\n\n\
-               | run | wait | p50 | p99 | p99.9 | p99.99 | max | send-to-send p50 | misses | \
-               cycles | plant overruns | CPU plant | CPU controller |\n\
-               |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
-        for r in self.realtime.iter().chain(&self.variants) {
-            md += &format!(
-                "| hil {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1}% | {:.1}% |\n",
-                r.name,
-                r.wait,
-                f(r.p50_us),
-                f(r.p99_us),
-                f(r.p999_us),
-                f(r.p9999_us),
-                f(r.max_us),
-                f(r.send_to_send_p50_us),
-                r.misses,
-                r.cycles,
-                r.overruns,
-                r.cpu_plant * 100.0,
-                r.cpu_controller * 100.0
-            );
-        }
-        for t in &self.transports {
-            let l = &t.latency;
-            md += &format!(
-                "| {} loop, 1 kHz, no monitor | - | {} | {} | {} | {} | {} | - | {} | {} | {} | {:.1}% | {:.1}% |\n",
-                t.transport,
-                f(l.p50_us),
-                f(l.p99_us),
-                f(l.p999_us),
-                f(l.p9999_us),
-                f(l.max_us),
-                t.misses,
-                t.cycles,
-                t.overruns,
-                t.plant_cpu_share * 100.0,
-                t.controller_cpu_share * 100.0
-            );
-        }
-        md += "\n## The round trip by hop, p50 / p99 (us): state sent -> received by the \
-               controller, -> torque sent, -> seen by the plant\n\n\
-               | run | state hop | answer | torque hop |\n|---|---:|---:|---:|\n";
-        for r in self.rows() {
-            if let Some(h) = &r.hops {
-                let pair = |l: &runtime::timing::LatencyUs| format!("{} / {}", f(l.p50), f(l.p99));
-                md += &format!(
-                    "| {} | {} | {} | {} |\n",
-                    r.name,
-                    pair(&h.state_hop),
-                    pair(&h.answer),
-                    pair(&h.torque_hop)
-                );
-            }
-        }
-        md += &self.host_markdown();
-        let l = &self.lockstep;
-        let runs = |r: &[f64]| {
-            r.iter()
-                .map(|v| format!("{v:.0}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        md += &format!(
-            "\n## Lockstep (cycles/s)\n\n| three processes | without the monitor | two threads \
-             (iceoryx2 local) | Unix socket | in-process |\n|---:|---:|---:|---:|---:|\n\
-             | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |\n\nThree processes: the median of \
-             {} runs ({}); without the monitor: the median of {} ({}).\n",
-            l.three_processes_cycles_per_s,
-            l.no_monitor_cycles_per_s,
-            l.threads_cycles_per_s,
-            l.uds_cycles_per_s,
-            l.in_process_cycles_per_s,
-            l.three_processes_runs.len(),
-            runs(&l.three_processes_runs),
-            l.no_monitor_runs.len(),
-            runs(&l.no_monitor_runs)
-        );
-        md += "\n## Targets\n\n| target | reached | numbers |\n|---|---|---|\n";
-        for t in &self.targets {
-            md += &format!(
-                "| {} | {} | {} |\n",
-                t.target,
-                match t.reached {
-                    Some(true) => "yes",
-                    Some(false) => "**no**",
-                    None => "not measured",
-                },
-                t.detail
-            );
-        }
-        md += "\nPlant overruns are ticks the plant itself reached more than a period late \
-               (the VM was descheduled): a deadline miss that no transport can avoid.\n";
-        md
-    }
 }
 
-impl BenchReport {
-    /// Every real-time row with its host floor and its misses by cause.
-    fn rows(&self) -> Vec<Row<'_>> {
-        let runs = self.realtime.iter().chain(&self.variants).map(|r| Row {
-            name: format!("hil {}", r.name),
-            key: r.name.clone(),
-            latency: [r.p50_us, r.p99_us, r.p999_us, r.max_us],
-            misses: r.misses,
-            causes: &r.misses_by_cause,
-            hops: r.hops_us,
-            host: r.host,
-        });
-        let loops = self.transports.iter().map(|t| Row {
-            name: format!("{} loop, no monitor", t.transport),
-            key: format!("{}-loop-1000", t.transport),
-            latency: [
-                t.latency.p50_us,
-                t.latency.p99_us,
-                t.latency.p999_us,
-                t.latency.max_us,
-            ],
-            misses: t.misses,
-            causes: &t.misses_by_cause,
-            hops: t.hops_us,
-            host: t.host,
-        });
-        runs.chain(loops).collect()
-    }
-
-    /// The loop beside cyclictest and the probe, and every miss by cause.
-    fn host_markdown(&self) -> String {
-        let mut md = format!(
-            "\n## Real time against the host's floor\n\ncyclictest ({}) on the same cores at the \
-             loop's period, half the run's length right before it and half right after; the \
-             clock-gap probe (pinned SCHED_FIFO spin, resting a tenth of the time) beside it, scaled to the run's length. \
-             Latencies in us; the loop's are state sent -> torque seen (two hops), \
-             cyclictest's one timer wake-up.\n\n\
-             The pause floor is what the host's pauses alone add to a round trip at p99, \
-             from the probe: the range runs from pauses of both cores at once to \
-             independent ones.\n\n\
-             Deadlines passed: the deadlines cyclictest's late wake-ups passed (a stall \
-             of 62 periods is one late wake-up to cyclictest, which skips the periods it \
-             covered, and 62 misses to a loop that runs every period).\n\n\
-             Steal: the time the host's own clock says it took from the two cores (the \
-             guest kernel's steal time), during cyclictest's windows and during the run; \
-             at the run's steal: the deadlines passed scaled by the two.\n\n\
-             | run | loop p50 | p99 | p99.9 | max | misses | host expected | deadlines \
-             passed | steal ms beside / run | at the run's steal | probe gaps | pause floor p99 \
-             | cyclictest p50 | p99 | p99.9 | max |\n\
-             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
-            self.host.cyclictest
-        );
-        let or_dash = |x: Option<String>| x.unwrap_or_else(|| "-".into());
-        for row in self.rows() {
-            let w = self.window(&row.key);
-            let ct = |pick: fn(&crate::host::CyclictestRun) -> f64| {
-                or_dash(w.and_then(|w| w.cyclictest_us(pick)).map(f))
-            };
-            let [p50, p99, p999, max] = row.latency.map(f);
-            md += &format!(
-                "| {} | {p50} | {p99} | {p999} | {max} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-                row.name,
-                row.misses,
-                or_dash(row.host.misses.map(|e| e.to_string())),
-                or_dash(row.host.deadlines_passed.map(|e| e.to_string())),
-                or_dash(
-                    row.host
-                        .steal
-                        .map(|s| format!("{:.0} / {:.0}", s.cyclictest_ms, s.run_ms))
-                ),
-                or_dash(row.host.deadlines_at_run_steal.map(|e| format!("{e:.0}"))),
-                or_dash(row.host.probe_gaps.map(|p| format!("{p:.0}"))),
-                or_dash(row.host.pause_floor.map(|p| p.p99_range())),
-                ct(|c| c.p50_us),
-                ct(|c| c.p99_us),
-                ct(|c| c.p999_us),
-                ct(|c| c.max_us),
-            );
-        }
-        md += &self.periodic_markdown();
-        md += &self.settings_markdown();
-        md += "\n### Every miss by cause\n\nThe last column: how many of the run's streaks \
-               of misses began within 6 % of a period around one phase of it, for the longest \
-               period of 10 ms to 1 s they bunch at (at random about 6 % would; `-`: no period, \
-               or fewer than 20 streaks).\n\n| run | misses | controller woke late | \
-               controller computed late | torque seen late | controller silent | plant late \
-               at the tick | with a host stall | miss streaks at one phase |\n\
-               |---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
-        for row in self.rows() {
-            let c = row.causes;
-            let periodic = row.host.periodic_misses.map_or("-".into(), |p| {
-                format!(
-                    "{} of {} ({} ms period)",
-                    p.in_window, p.stalls, p.period_ms
-                )
-            });
-            md += &format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {periodic} |\n",
-                row.name,
-                row.misses,
-                c.controller_woke_late,
-                c.controller_computed_late,
-                c.torque_seen_late,
-                c.controller_silent,
-                c.plant_late_at_tick,
-                c.with_host_stall
-            );
-        }
-        md
-    }
-}
-
-impl BenchReport {
-    /// Whether the probes found the host's stalls bunched at one phase of a period.
-    fn periodic_markdown(&self) -> String {
-        let probes: Vec<_> = self
-            .host
-            .windows
-            .values()
-            .flat_map(|w| [&w.probe_before, &w.probe_after])
-            .collect();
-        let found: Vec<_> = probes.iter().filter_map(|p| p.periodic_stalls).collect();
-        if found.is_empty() {
-            return format!(
-                "\nThe probes' stalls kept to no period in any of their {} windows.\n",
-                probes.len()
-            );
-        }
-        let mut periods: Vec<String> = found.iter().map(|p| p.period_ms.to_string()).collect();
-        periods.sort();
-        periods.dedup();
-        let (lo, hi) = found
-            .iter()
-            .map(|p| p.share() * 100.0)
-            .fold((f64::INFINITY, 0.0f64), |(l, h), s| (l.min(s), h.max(s)));
-        format!(
-            "\nThe probes' stalls kept to one phase of a period in {} of their {} windows \
-             (period {} ms; {lo:.0}-{hi:.0} % of the stalls within 6 % of the period around \
-             one phase, where 6 % would be chance): the host stalls every vCPU at once, on \
-             its own clock.\n",
-            found.len(),
-            probes.len(),
-            periods.join(", "),
-        )
-    }
-
-    /// What this host has of a real-time host's settings.
-    fn settings_markdown(&self) -> String {
-        let settings = &self.host.settings;
-        let off = settings.iter().filter(|s| s.ok == Some(false)).count();
-        let checked = settings.iter().filter(|s| s.ok.is_some()).count();
-        let mut md = format!(
-            "\n### The host's real-time settings\n\n{off} of the {checked} checked settings \
-             are not those of a real-time host (docs/REALTIME.md, \"Making a host better\"); \
-             the rows above are judged against the floor measured beside them.\n\n\
-             | setting | this host | a real-time host | as wanted |\n|---|---|---|---|\n"
-        );
-        for s in settings {
-            let ok = match s.ok {
-                Some(true) => "yes",
-                Some(false) => "**no**",
-                None => "-",
-            };
-            md += &format!("| {} | {} | {} | {ok} |\n", s.setting, s.found, s.wanted);
-        }
-        md
-    }
-}
-
-/// A real-time row of the tables.
-struct Row<'a> {
-    name: String,
-    /// Its host window's key.
-    key: String,
-    /// p50, p99, p99.9, max (us).
-    latency: [f64; 4],
-    misses: u64,
-    causes: &'a MissCauses,
-    hops: Option<runtime::timing::HopsUs>,
-    host: Expected,
-}
-
-fn f(x: f64) -> String {
-    if x.abs() >= 100.0 {
-        format!("{x:.0}")
-    } else {
-        format!("{x:.2}")
-    }
-}
+#[cfg(test)]
+mod tests;
