@@ -2,12 +2,26 @@
 //! that cross shared memory between plant, controller and monitor, and the service names
 //! and quality-of-service constants ([`services`]) they travel under. How the messages
 //! are carried (iceoryx2 wiring, waits, schedules) is the `runtime` crate's business.
-//! [`layout`] is the same contract in machine-readable form, for other languages.
+//! [`layout`] is the same contract in machine-readable form, for other languages, and
+//! [`c_header`] the same as a C11 header. Each message is declared once
+//! ([`message!`], [`declare`]); its layout, its C mirror and its field-by-field
+//! little-endian form ([`codec`]) are generated from that declaration.
+//!
+//! The `iceoryx2` feature (on by default) marks the messages `ZeroCopySend`; without it
+//! the contract builds with no transport at all.
 
+pub mod c_header;
+pub mod codec;
+pub mod declare;
 mod kinds;
 pub mod layout;
 pub mod messages;
 pub mod services;
+
+/// The marker [`message!`] implements, for the macro's use.
+#[cfg(feature = "iceoryx2")]
+#[doc(hidden)]
+pub use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message contract: bumped whenever a payload's layout or meaning
 /// changes. Every announcement carries it, and a process refuses a peer of another one.

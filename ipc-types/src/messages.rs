@@ -2,93 +2,97 @@
 //! type name, so a sample is written in place in shared memory and never serialised.
 //! Every message carries the cycle it belongs to (`seq`), a `CLOCK_MONOTONIC` stamp in
 //! nanoseconds taken when it was sent, and the number of joints used (`dof`).
+//! Each is declared once ([`crate::message!`]); its layout, codec and C mirror follow.
 
 use crate::Joints;
+use crate::codec::{WireCodec, WireError, WireRead, WireWrite};
+use crate::declare::Message;
 pub use crate::kinds::{AnnounceKind, EventKind, Process, StampFault};
-use iceoryx2::prelude::ZeroCopySend;
+use crate::layout::{FieldLayout, FieldType, TypeLayout};
+use crate::message;
+use std::mem::offset_of;
 
-/// Measured joint state of cycle `seq`, what a real robot's encoders give (plant -> controller).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hil::State")]
-#[repr(C)]
-pub struct State {
-    pub seq: u64,
-    pub stamp_ns: u64,
-    /// Simulation time of this sample (s).
-    pub t: f64,
-    pub dof: u32,
-    /// [`plant_flags`] of the plant at this sample.
-    pub flags: u32,
-    pub q: Joints,
-    pub dq: Joints,
+message! {
+    /// Measured joint state of cycle `seq`, what a real robot's encoders give (plant -> controller).
+    #[type_name("hil::State")]
+    pub struct State {
+        pub seq: u64,
+        pub stamp_ns: u64 as stamp,
+        /// Simulation time of this sample (s).
+        pub t: f64,
+        pub dof: u32 as dof,
+        /// [`plant_flags`] of the plant at this sample.
+        pub flags: u32,
+        pub q: Joints as lanes,
+        pub dq: Joints as lanes,
+    }
 }
 
-/// Torque command answering state `answers` (controller -> plant).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hil::Torque")]
-#[repr(C)]
-pub struct Torque {
-    /// The state seq this torque answers; the plant rejects any other as stale.
-    pub answers: u64,
-    /// When the controller sent it: the plant judges the deadline by this stamp.
-    pub stamp_ns: u64,
-    /// When the controller received the state it answers (the first hop ends here).
-    pub received_ns: u64,
-    /// Identifies one controller incarnation (pid and start time); a new value after a
-    /// restart is how the plant knows a fresh controller took over.
-    pub controller_id: u64,
-    pub dof: u32,
-    /// [`torque_flags`] of the controller for this answer.
-    pub flags: u32,
-    pub u: Joints,
+message! {
+    /// Torque command answering state `answers` (controller -> plant).
+    #[type_name("hil::Torque")]
+    pub struct Torque {
+        /// The state seq this torque answers; the plant rejects any other as stale.
+        pub answers: u64,
+        /// When the controller sent it: the plant judges the deadline by this stamp.
+        pub stamp_ns: u64 as stamp,
+        /// When the controller received the state it answers (the first hop ends here).
+        pub received_ns: u64 as stamp,
+        /// Identifies one controller incarnation (pid and start time); a new value after a
+        /// restart is how the plant knows a fresh controller took over.
+        pub controller_id: u64,
+        pub dof: u32 as dof,
+        /// [`torque_flags`] of the controller for this answer.
+        pub flags: u32,
+        pub u: Joints as lanes,
+    }
 }
 
-/// Ground truth of cycle `seq` for evaluation only (plant -> monitor). The controller
-/// must never subscribe to it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hil::Truth")]
-#[repr(C)]
-pub struct Truth {
-    pub seq: u64,
-    pub stamp_ns: u64,
-    pub t: f64,
-    pub dof: u32,
-    /// [`cycle_flags`] describing what happened in this cycle.
-    pub flags: u32,
-    /// State sent -> answering torque sent (ns), for an on-time torque; 0 otherwise.
-    pub latency_ns: u64,
-    pub stamps: CycleStamps,
-    /// True acceleration at (t_k, x_k) with the torque applied in this cycle.
-    pub qdd: Joints,
-    /// External disturbance d(t_k).
-    pub disturbance: Joints,
-    /// Torque the plant applied this cycle (accepted, held or zero when braked).
-    pub applied_u: Joints,
-    /// The state sent this cycle, as the controller received it: the monitor records it
-    /// from here rather than subscribing to `state` (one subscriber less for the plant
-    /// to deliver to, and one receive less per cycle for the monitor).
-    pub state: State,
+message! {
+    /// Ground truth of cycle `seq` for evaluation only (plant -> monitor). The controller
+    /// must never subscribe to it.
+    #[type_name("hil::Truth")]
+    pub struct Truth {
+        pub seq: u64,
+        pub stamp_ns: u64 as stamp,
+        pub t: f64,
+        pub dof: u32 as dof,
+        /// [`cycle_flags`] describing what happened in this cycle.
+        pub flags: u32,
+        /// State sent -> answering torque sent (ns), for an on-time torque; 0 otherwise.
+        pub latency_ns: u64,
+        pub stamps: CycleStamps,
+        /// True acceleration at (t_k, x_k) with the torque applied in this cycle.
+        pub qdd: Joints as lanes,
+        /// External disturbance d(t_k).
+        pub disturbance: Joints as lanes,
+        /// Torque the plant applied this cycle (accepted, held or zero when braked).
+        pub applied_u: Joints as lanes,
+        /// The state sent this cycle, as the controller received it: the monitor records it
+        /// from here rather than subscribing to `state` (one subscriber less for the plant
+        /// to deliver to, and one receive less per cycle for the monitor).
+        pub state: State,
+    }
 }
 
-/// When each step of a cycle happened (`CLOCK_MONOTONIC` ns; 0 for a step that did not
-/// happen): the hops of its latency, and what a miss is explained by.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
-)]
-#[repr(C)]
-pub struct CycleStamps {
-    /// When the cycle was due (in lockstep: when it started).
-    pub tick_ns: u64,
-    /// The plant sent the state.
-    pub state_sent_ns: u64,
-    /// The controller received the state (from the torque's `received_ns`).
-    pub state_received_ns: u64,
-    /// The controller sent the torque.
-    pub torque_sent_ns: u64,
-    /// The plant saw the torque.
-    pub torque_seen_ns: u64,
-    /// The cycle's deadline (0 in lockstep, which has none).
-    pub deadline_ns: u64,
+message! {
+    /// When each step of a cycle happened (`CLOCK_MONOTONIC` ns; 0 for a step that did not
+    /// happen): the hops of its latency, and what a miss is explained by.
+    #[derive(serde::Serialize, serde::Deserialize)]
+    pub struct CycleStamps {
+        /// When the cycle was due (in lockstep: when it started).
+        pub tick_ns: u64 as stamp,
+        /// The plant sent the state.
+        pub state_sent_ns: u64 as stamp,
+        /// The controller received the state (from the torque's `received_ns`).
+        pub state_received_ns: u64 as stamp,
+        /// The controller sent the torque.
+        pub torque_sent_ns: u64 as stamp,
+        /// The plant saw the torque.
+        pub torque_seen_ns: u64 as stamp,
+        /// The cycle's deadline (0 in lockstep, which has none).
+        pub deadline_ns: u64 as stamp,
+    }
 }
 
 impl CycleStamps {
@@ -118,65 +122,65 @@ impl CycleStamps {
     }
 }
 
-/// Controller telemetry answering state `seq` (controller -> monitor).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hil::Telemetry")]
-#[repr(C)]
-pub struct Telemetry {
-    pub seq: u64,
-    pub stamp_ns: u64,
-    pub t: f64,
-    /// Messages this controller incarnation has sent, counting from 0: a gap means a
-    /// telemetry sample was lost (a gap in `seq` may only mean a skipped state).
-    pub count: u64,
-    pub controller_id: u64,
-    pub dof: u32,
-    pub _reserved: u32,
-    pub qd: Joints,
-    pub e1: Joints,
-    /// Disturbance estimate used in this torque.
-    pub dhat: Joints,
-    /// Observer's velocity estimate.
-    pub xhat: Joints,
-    /// f0(x_k) + B0(x_k) u_k: the nominal model's acceleration with this torque.
-    pub nominal_acc: Joints,
-    pub u: Joints,
+message! {
+    /// Controller telemetry answering state `seq` (controller -> monitor).
+    #[type_name("hil::Telemetry")]
+    pub struct Telemetry {
+        pub seq: u64,
+        pub stamp_ns: u64 as stamp,
+        pub t: f64,
+        /// Messages this controller incarnation has sent, counting from 0: a gap means a
+        /// telemetry sample was lost (a gap in `seq` may only mean a skipped state).
+        pub count: u64,
+        pub controller_id: u64,
+        pub dof: u32 as dof,
+        pub _reserved: u32,
+        pub qd: Joints as lanes,
+        pub e1: Joints as lanes,
+        /// Disturbance estimate used in this torque.
+        pub dhat: Joints as lanes,
+        /// Observer's velocity estimate.
+        pub xhat: Joints as lanes,
+        /// f0(x_k) + B0(x_k) u_k: the nominal model's acceleration with this torque.
+        pub nominal_acc: Joints as lanes,
+        pub u: Joints as lanes,
+    }
 }
 
-/// Something worth recording that is not a per-cycle sample: plant safety reactions,
-/// injected faults, process announcements (any process -> monitor).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hil::Event")]
-#[repr(C)]
-pub struct Event {
-    /// Plant cycle the event refers to (or the last one the sender saw).
-    pub seq: u64,
-    pub stamp_ns: u64,
-    pub t: f64,
-    /// [`EventKind`] as u32.
-    pub kind: u32,
-    /// [`Process`] that raised it, as u32.
-    pub source: u32,
-    /// Kind-specific number (e.g. a count, a pid, a duration in ns).
-    pub value: u64,
+message! {
+    /// Something worth recording that is not a per-cycle sample: plant safety reactions,
+    /// injected faults, process announcements (any process -> monitor).
+    #[type_name("hil::Event")]
+    pub struct Event {
+        /// Plant cycle the event refers to (or the last one the sender saw).
+        pub seq: u64,
+        pub stamp_ns: u64 as stamp,
+        pub t: f64,
+        /// [`EventKind`] as u32.
+        pub kind: u32,
+        /// [`Process`] that raised it, as u32.
+        pub source: u32,
+        /// Kind-specific number (e.g. a count, a pid, a duration in ns).
+        pub value: u64,
+    }
 }
 
-/// Start-up and liveness announcements on the `control` service.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hil::Announce")]
-#[repr(C)]
-pub struct Announce {
-    /// [`Process`] as u32.
-    pub process: u32,
-    /// [`AnnounceKind`] as u32.
-    pub kind: u32,
-    pub pid: u32,
-    /// [`crate::CONTRACT_VERSION`] of the sender: a peer of another contract is refused.
-    pub contract: u32,
-    pub instance_id: u64,
-    pub stamp_ns: u64,
-    /// For `RunEnd`: the last cycle the plant ran.
-    pub cycles: u64,
+message! {
+    /// Start-up and liveness announcements on the `control` service.
+    #[type_name("hil::Announce")]
+    pub struct Announce {
+        /// [`Process`] as u32.
+        pub process: u32,
+        /// [`AnnounceKind`] as u32.
+        pub kind: u32,
+        pub pid: u32,
+        /// [`crate::CONTRACT_VERSION`] of the sender: a peer of another contract is refused.
+        pub contract: u32,
+        pub instance_id: u64,
+        pub stamp_ns: u64 as stamp,
+        /// For `RunEnd`: the last cycle the plant ran.
+        pub cycles: u64,
+    }
 }
 
 /// Cycles a lockstep batch of the monitoring streams holds at most: the monitor pays one
@@ -197,22 +201,62 @@ pub struct Batch<T> {
     pub items: [T; BATCH],
 }
 
-/// Truths of up to [`BATCH`] cycles (plant -> monitor, lockstep).
-pub type TruthBatch = Batch<Truth>;
-/// Telemetry of up to [`BATCH`] cycles (controller -> monitor, lockstep).
-pub type TelemetryBatch = Batch<Telemetry>;
+/// The one generic message: each batch type names its items and its iceoryx2 type
+/// name once here, and gets its marker and layout from its fields below.
+macro_rules! batch {
+    ($(#[doc = $doc:literal])* $alias:ident = Batch<$item:ident>, $type_name:literal) => {
+        $(#[doc = $doc])*
+        pub type $alias = Batch<$item>;
 
-// SAFETY: `Batch` is `#[repr(C)]`, self-contained and without pointers, like its items;
-// each instance has its own unique name, as the derive would give a non-generic type.
-unsafe impl ZeroCopySend for TruthBatch {
-    unsafe fn type_name() -> &'static str {
-        "hil::TruthBatch"
-    }
+        crate::__zero_copy_send!($alias, [$type_name], [u32, [$item; BATCH]]);
+
+        impl FieldType for $alias {
+            const TYPE: &'static str = stringify!($alias);
+        }
+
+        impl Message for $alias {
+            const NAME: &'static str = stringify!($alias);
+            const TYPE_NAME: Option<&'static str> = Some($type_name);
+            const DOC: &'static [&'static str] = &[$($doc),*];
+            fn layout() -> TypeLayout {
+                TypeLayout::of::<Self>(vec![
+                    FieldLayout::of::<u32>("len", offset_of!($alias, len), BATCH_LEN_DOC),
+                    FieldLayout::of::<u32>("_reserved", offset_of!($alias, _reserved), &[]),
+                    FieldLayout::of::<[$item; BATCH]>("items", offset_of!($alias, items), &[]),
+                ])
+            }
+        }
+    };
 }
-// SAFETY: as for `TruthBatch`.
-unsafe impl ZeroCopySend for TelemetryBatch {
-    unsafe fn type_name() -> &'static str {
-        "hil::TelemetryBatch"
+
+const BATCH_LEN_DOC: &[&str] = &[" Messages used, 1 to [`BATCH`]."];
+
+batch!(
+    /// Truths of up to [`BATCH`] cycles (plant -> monitor, lockstep).
+    TruthBatch = Batch<Truth>,
+    "hil::TruthBatch"
+);
+batch!(
+    /// Telemetry of up to [`BATCH`] cycles (controller -> monitor, lockstep).
+    TelemetryBatch = Batch<Telemetry>,
+    "hil::TelemetryBatch"
+);
+
+/// Field by field, as [`Batch`] declares them: every item, used or not, so the plain
+/// form keeps the fixed size of the struct.
+impl<T: WireCodec + Copy + Default> WireCodec for Batch<T> {
+    fn write_to<W: WireWrite + ?Sized>(&self, w: &mut W) {
+        self.len.write_to(w);
+        self._reserved.write_to(w);
+        self.items.write_to(w);
+    }
+
+    fn read_from<R: WireRead + ?Sized>(r: &mut R) -> Result<Self, WireError> {
+        Ok(Batch {
+            len: u32::read_from(r)?,
+            _reserved: u32::read_from(r)?,
+            items: <[T; BATCH]>::read_from(r)?,
+        })
     }
 }
 
@@ -250,42 +294,61 @@ impl<T: Copy> Batch<T> {
     }
 }
 
-/// Bits of [`State::flags`].
-pub mod plant_flags {
-    /// The brake is engaged and `safe_stop` latched.
-    pub const BRAKED: u32 = 1 << 0;
+/// A set of flag bits, declared once: the constants and the list of them by name (for
+/// the contract's JSON and C header).
+macro_rules! flag_bits {
+    ($(#[doc = $doc:literal])* $module:ident { $($(#[doc = $bdoc:literal])* $bit:ident = $value:expr,)+ }) => {
+        $(#[doc = $doc])*
+        pub mod $module {
+            $($(#[doc = $bdoc])* pub const $bit: u32 = $value;)+
+            /// Every bit, by name, lowest first.
+            pub const ALL: &[(&str, u32)] = &[$((stringify!($bit), $bit)),+];
+        }
+    };
 }
 
-/// Bits of [`Torque::flags`].
-pub mod torque_flags {
-    /// The controller noticed its clock jump (a host stall) while waiting for or
-    /// answering this state.
-    pub const HOST_STALL: u32 = 1 << 0;
-}
+flag_bits!(
+    /// Bits of [`State::flags`].
+    plant_flags {
+        /// The brake is engaged and `safe_stop` latched.
+        BRAKED = 1 << 0,
+    }
+);
 
-/// Bits of [`Truth::flags`].
-pub mod cycle_flags {
-    /// No valid torque arrived before the deadline; the previous one was held.
-    pub const MISSED: u32 = 1 << 0;
-    /// A torque answering an older state was received and rejected in this cycle.
-    pub const STALE_REJECTED: u32 = 1 << 1;
-    /// A non-finite torque was received and rejected in this cycle.
-    pub const NONFINITE_REJECTED: u32 = 1 << 2;
-    /// The applied torque was clipped at the actuator limit.
-    pub const SATURATED: u32 = 1 << 3;
-    /// The brake was engaged during this cycle.
-    pub const BRAKED: u32 = 1 << 4;
-    /// A torque of the wrong dimension was received and rejected.
-    pub const MALFORMED_REJECTED: u32 = 1 << 5;
-    /// The torque answering this cycle was sent after its deadline and rejected.
-    pub const LATE_REJECTED: u32 = 1 << 6;
-    /// A process noticed its clock jump (a host stall) during this cycle.
-    pub const HOST_STALL: u32 = 1 << 7;
-    /// A torque claiming to answer a cycle not sent yet was received and dropped.
-    pub const FUTURE_REJECTED: u32 = 1 << 8;
-    /// The torque answering this cycle had impossible stamps and was rejected.
-    pub const STAMPS_REJECTED: u32 = 1 << 9;
-}
+flag_bits!(
+    /// Bits of [`Torque::flags`].
+    torque_flags {
+        /// The controller noticed its clock jump (a host stall) while waiting for or
+        /// answering this state.
+        HOST_STALL = 1 << 0,
+    }
+);
+
+flag_bits!(
+    /// Bits of [`Truth::flags`].
+    cycle_flags {
+        /// No valid torque arrived before the deadline; the previous one was held.
+        MISSED = 1 << 0,
+        /// A torque answering an older state was received and rejected in this cycle.
+        STALE_REJECTED = 1 << 1,
+        /// A non-finite torque was received and rejected in this cycle.
+        NONFINITE_REJECTED = 1 << 2,
+        /// The applied torque was clipped at the actuator limit.
+        SATURATED = 1 << 3,
+        /// The brake was engaged during this cycle.
+        BRAKED = 1 << 4,
+        /// A torque of the wrong dimension was received and rejected.
+        MALFORMED_REJECTED = 1 << 5,
+        /// The torque answering this cycle was sent after its deadline and rejected.
+        LATE_REJECTED = 1 << 6,
+        /// A process noticed its clock jump (a host stall) during this cycle.
+        HOST_STALL = 1 << 7,
+        /// A torque claiming to answer a cycle not sent yet was received and dropped.
+        FUTURE_REJECTED = 1 << 8,
+        /// The torque answering this cycle had impossible stamps and was rejected.
+        STAMPS_REJECTED = 1 << 9,
+    }
+);
 
 impl Event {
     /// The event with its kinds decoded; `None` for a kind or source this build does not

@@ -1,6 +1,7 @@
 //! `hil contract`: the message contract of this build, for bindings in other languages
 //! (docs/CONTRACT.md): `--json` is the machine-readable form a binding checks itself
-//! against; without it, a table of every payload's fields and offsets, the enums and
+//! against, `--c-header` the same as a C11 header (checked in as
+//! ipc-types/include/hil_contract.h); without either, a table of every payload's fields and offsets, the enums and
 //! flag bits.
 
 use anyhow::Result;
@@ -13,14 +14,20 @@ use std::io::Write as _;
 pub struct ContractCommand {
     /// Print the contract as JSON (types with sizes, alignments and field offsets, enums,
     /// flags, constants, service names and QoS).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "c_header")]
     pub json: bool,
+    /// Print the contract as a C11 header (structs with fixed-width types and static
+    /// assertions on every size and offset, enum values, flag bits, service names).
+    #[arg(long)]
+    pub c_header: bool,
 }
 
 impl ContractCommand {
     pub fn execute(self) -> Result<()> {
         let text = if self.json {
             serde_json::to_string_pretty(&contract())? + "\n"
+        } else if self.c_header {
+            ipc_types::c_header::render(&contract())
         } else {
             table()
         };
