@@ -2,7 +2,9 @@
 //!
 //! Zero-copy stops at the host, so on the wire each message is its fields in
 //! little-endian order, joint arrays cut to the message's `dof` lanes (unused lanes are
-//! zero by the contract and are restored as zero), behind a two-byte header: the frame
+//! zero by the contract and are restored as zero): the contract's generated codec
+//! ([`ipc_types::codec`]) writes the fields, this module decides what a stamp and a
+//! joint vector become. Each message sits behind a two-byte header: the frame
 //! kind and the side that sent it. The size of a frame depends only on its kind and
 //! `dof`; there is no schema negotiation beyond the [`Hello`] each bridge sends first,
 //! which carries the wire and contract versions and the run's shape.
@@ -13,8 +15,9 @@
 //! bridge is translated as if the wire took no time, with no comparison of the two
 //! hosts' clocks. A zero stamp ("did not happen") stays zero.
 
-use ipc_types::MAX_DOF;
+use ipc_types::codec::{self, WireCodec, WireRead, WireWrite};
 use ipc_types::messages::{Announce, Event, State, Telemetry, Torque};
+use ipc_types::{Joints, MAX_DOF};
 
 /// Version of this encoding; bridges of different versions refuse each other.
 pub const WIRE_VERSION: u16 = 1;
@@ -124,6 +127,15 @@ impl std::fmt::Display for WireError {
 
 impl std::error::Error for WireError {}
 
+impl From<codec::WireError> for WireError {
+    fn from(e: codec::WireError) -> Self {
+        match e {
+            codec::WireError::Truncated => WireError::Truncated,
+            codec::WireError::TrailingBytes(n) => WireError::TrailingBytes(n),
+        }
+    }
+}
+
 struct Writer {
     buf: Vec<u8>,
     departure_ns: u64,
@@ -136,6 +148,9 @@ impl Writer {
     fn u16(&mut self, v: u16) {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
+}
+
+impl WireWrite for Writer {
     fn u32(&mut self, v: u32) {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
@@ -155,7 +170,7 @@ impl Writer {
         };
         self.buf.extend_from_slice(&offset.to_le_bytes());
     }
-    fn lanes(&mut self, joints: &[f64; MAX_DOF], dof: u32) {
+    fn lanes(&mut self, joints: &Joints, dof: u32) {
         for v in &joints[..lanes(dof)] {
             self.f64(*v);
         }
@@ -168,37 +183,40 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> Result<[u8; N], WireError> {
-        if self.buf.len() < N {
-            return Err(WireError::Truncated);
-        }
-        let (head, rest) = self.buf.split_at(N);
+    fn take<const N: usize>(&mut self) -> Result<[u8; N], codec::WireError> {
+        let (head, rest) = self
+            .buf
+            .split_first_chunk::<N>()
+            .ok_or(codec::WireError::Truncated)?;
         self.buf = rest;
-        Ok(head.try_into().expect("split at N"))
+        Ok(*head)
     }
-    fn u8(&mut self) -> Result<u8, WireError> {
+    fn u8(&mut self) -> Result<u8, codec::WireError> {
         Ok(self.take::<1>()?[0])
     }
-    fn u16(&mut self) -> Result<u16, WireError> {
+    fn u16(&mut self) -> Result<u16, codec::WireError> {
         Ok(u16::from_le_bytes(self.take()?))
     }
-    fn u32(&mut self) -> Result<u32, WireError> {
+}
+
+impl WireRead for Reader<'_> {
+    fn u32(&mut self) -> Result<u32, codec::WireError> {
         Ok(u32::from_le_bytes(self.take()?))
     }
-    fn u64(&mut self) -> Result<u64, WireError> {
+    fn u64(&mut self) -> Result<u64, codec::WireError> {
         Ok(u64::from_le_bytes(self.take()?))
     }
-    fn f64(&mut self) -> Result<f64, WireError> {
+    fn f64(&mut self) -> Result<f64, codec::WireError> {
         Ok(f64::from_bits(self.u64()?))
     }
-    fn stamp(&mut self) -> Result<u64, WireError> {
+    fn stamp(&mut self) -> Result<u64, codec::WireError> {
         let offset = i64::from_le_bytes(self.take()?);
         if offset == i64::MIN {
             return Ok(0);
         }
         Ok((self.arrival_ns as i128 + offset as i128).clamp(1, u64::MAX as i128) as u64)
     }
-    fn lanes(&mut self, dof: u32) -> Result<[f64; MAX_DOF], WireError> {
+    fn lanes(&mut self, dof: u32) -> Result<Joints, codec::WireError> {
         let mut joints = [0.0; MAX_DOF];
         for v in joints.iter_mut().take(lanes(dof)) {
             *v = self.f64()?;
@@ -245,57 +263,17 @@ pub fn encode(frame: &Frame, side: Side, departure_ns: u64) -> Vec<u8> {
             w.buf.extend_from_slice(&id[..id.len().min(255)]);
         }
         Frame::Heartbeat { count } => w.u64(*count),
-        Frame::State(s) => {
-            w.u64(s.seq);
-            w.stamp(s.stamp_ns);
-            w.f64(s.t);
-            w.u32(s.dof);
-            w.u32(s.flags);
-            w.lanes(&s.q, s.dof);
-            w.lanes(&s.dq, s.dof);
-        }
+        Frame::State(s) => s.write_to(&mut w),
         Frame::Torque {
-            torque: t,
+            torque,
             residence_ns,
         } => {
-            w.u64(t.answers);
-            w.stamp(t.stamp_ns);
-            w.stamp(t.received_ns);
-            w.u64(t.controller_id);
-            w.u32(t.dof);
-            w.u32(t.flags);
-            w.lanes(&t.u, t.dof);
+            torque.write_to(&mut w);
             w.u32(*residence_ns);
         }
-        Frame::Telemetry(m) => {
-            w.u64(m.seq);
-            w.stamp(m.stamp_ns);
-            w.f64(m.t);
-            w.u64(m.count);
-            w.u64(m.controller_id);
-            w.u32(m.dof);
-            w.u32(m._reserved);
-            for lanes in [&m.qd, &m.e1, &m.dhat, &m.xhat, &m.nominal_acc, &m.u] {
-                w.lanes(lanes, m.dof);
-            }
-        }
-        Frame::Event(e) => {
-            w.u64(e.seq);
-            w.stamp(e.stamp_ns);
-            w.f64(e.t);
-            w.u32(e.kind);
-            w.u32(e.source);
-            w.u64(e.value);
-        }
-        Frame::Announce(a) => {
-            w.u32(a.process);
-            w.u32(a.kind);
-            w.u32(a.pid);
-            w.u32(a.contract);
-            w.u64(a.instance_id);
-            w.stamp(a.stamp_ns);
-            w.u64(a.cycles);
-        }
+        Frame::Telemetry(m) => m.write_to(&mut w),
+        Frame::Event(e) => e.write_to(&mut w),
+        Frame::Announce(a) => a.write_to(&mut w),
     }
     w.buf
 }
@@ -339,87 +317,14 @@ pub fn decode(bytes: &[u8], arrival_ns: u64) -> Result<(Side, Frame), WireError>
             })
         }
         tag::HEARTBEAT => Frame::Heartbeat { count: r.u64()? },
-        tag::STATE => {
-            let seq = r.u64()?;
-            let stamp_ns = r.stamp()?;
-            let t = r.f64()?;
-            let dof = r.u32()?;
-            let flags = r.u32()?;
-            let q = r.lanes(dof)?;
-            let dq = r.lanes(dof)?;
-            Frame::State(State {
-                seq,
-                stamp_ns,
-                t,
-                dof,
-                flags,
-                q,
-                dq,
-            })
-        }
-        tag::TORQUE => {
-            let answers = r.u64()?;
-            let stamp_ns = r.stamp()?;
-            let received_ns = r.stamp()?;
-            let controller_id = r.u64()?;
-            let dof = r.u32()?;
-            let flags = r.u32()?;
-            let u = r.lanes(dof)?;
-            let residence_ns = r.u32()?;
-            Frame::Torque {
-                torque: Torque {
-                    answers,
-                    stamp_ns,
-                    received_ns,
-                    controller_id,
-                    dof,
-                    flags,
-                    u,
-                },
-                residence_ns,
-            }
-        }
-        tag::TELEMETRY => {
-            let seq = r.u64()?;
-            let stamp_ns = r.stamp()?;
-            let t = r.f64()?;
-            let count = r.u64()?;
-            let controller_id = r.u64()?;
-            let dof = r.u32()?;
-            let reserved = r.u32()?;
-            Frame::Telemetry(Telemetry {
-                seq,
-                stamp_ns,
-                t,
-                count,
-                controller_id,
-                dof,
-                _reserved: reserved,
-                qd: r.lanes(dof)?,
-                e1: r.lanes(dof)?,
-                dhat: r.lanes(dof)?,
-                xhat: r.lanes(dof)?,
-                nominal_acc: r.lanes(dof)?,
-                u: r.lanes(dof)?,
-            })
-        }
-        tag::EVENT => Frame::Event(Event {
-            seq: r.u64()?,
-            stamp_ns: r.stamp()?,
-            t: r.f64()?,
-            kind: r.u32()?,
-            source: r.u32()?,
-            value: r.u64()?,
-        }),
-        tag::ANNOUNCE => Frame::Announce(Announce {
-            process: r.u32()?,
-            kind: r.u32()?,
-            pid: r.u32()?,
-            contract: r.u32()?,
-            instance_id: r.u64()?,
-            stamp_ns: r.stamp()?,
-            cycles: r.u64()?,
-        }),
+        tag::STATE => Frame::State(State::read_from(&mut r)?),
+        tag::TORQUE => Frame::Torque {
+            torque: Torque::read_from(&mut r)?,
+            residence_ns: r.u32()?,
+        },
+        tag::TELEMETRY => Frame::Telemetry(Telemetry::read_from(&mut r)?),
+        tag::EVENT => Frame::Event(Event::read_from(&mut r)?),
+        tag::ANNOUNCE => Frame::Announce(Announce::read_from(&mut r)?),
         other => return Err(WireError::UnknownKind(other)),
     };
     if !r.buf.is_empty() {

@@ -266,3 +266,85 @@ fn a_torque_across_hosts_keeps_its_stamps_in_order_on_the_plants_clock() {
         assert_eq!(stamps(&back).answer_fault(), Some(StampFault::Zero));
     }
 }
+
+/// The frames' bytes are pinned: these are what the hand-written encoder of wire version
+/// 1 produced, so a change of the contract's declarations or of the codec that would
+/// make two bridges of the same wire version disagree fails here.
+#[test]
+fn the_bytes_of_wire_version_1_are_unchanged() {
+    let j = [0.5, -1.25, 3.0, 0.0, 0.0, 0.0, 0.0];
+    let frames = [
+        Frame::State(State {
+            seq: 41,
+            stamp_ns: 999_000,
+            t: 0.041,
+            dof: 2,
+            flags: 1,
+            q: j,
+            dq: j,
+        }),
+        Frame::Torque {
+            torque: Torque {
+                answers: 41,
+                stamp_ns: 1_000_500,
+                received_ns: 0,
+                controller_id: 0xdead_beef,
+                dof: 3,
+                flags: 1,
+                u: j,
+            },
+            residence_ns: 12_345,
+        },
+        Frame::Telemetry(Telemetry {
+            seq: 41,
+            stamp_ns: 1_000_000,
+            t: 0.041,
+            count: 40,
+            controller_id: 3,
+            dof: 1,
+            _reserved: 0,
+            qd: j,
+            e1: j,
+            dhat: j,
+            xhat: j,
+            nominal_acc: j,
+            u: j,
+        }),
+        Frame::Event(Event {
+            seq: 9,
+            stamp_ns: 1_000_007,
+            t: 0.009,
+            kind: 1,
+            source: 1,
+            value: 11,
+        }),
+        Frame::Announce(Announce {
+            process: 2,
+            kind: 1,
+            pid: 77,
+            contract: 5,
+            instance_id: 5,
+            stamp_ns: 2,
+            cycles: 0,
+        }),
+    ];
+    let golden = [
+        "0301290000000000000018fcffffffffffffcba145b6f3fda43f0200000001000000000000000000e03f\
+         000000000000f4bf000000000000e03f000000000000f4bf",
+        "04012900000000000000f4010000000000000000000000000080efbeadde000000000300000001000000\
+         000000000000e03f000000000000f4bf000000000000084039300000",
+        "050129000000000000000000000000000000cba145b6f3fda43f28000000000000000300000000000000\
+         0100000000000000000000000000e03f000000000000e03f000000000000e03f000000000000e03f0000\
+         00000000e03f000000000000e03f",
+        "0601090000000000000007000000000000003bdf4f8d976e823f01000000010000000b00000000000000",
+        "070102000000010000004d000000050000000500000000000000c2bdf0ffffffffff0000000000000000",
+    ];
+    for (frame, golden) in frames.iter().zip(golden) {
+        let bytes = encode(frame, Side::Controller, 1_000_000);
+        let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(hex, golden, "{frame:?}");
+        // Lanes beyond `dof` are not carried; what is carried reads back the same.
+        let (_, back) = decode(&bytes, 1_000_000).unwrap();
+        assert_eq!(encode(&back, Side::Controller, 1_000_000), bytes);
+    }
+}
