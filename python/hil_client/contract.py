@@ -3,7 +3,8 @@
 The contract comes from `hil contract --json` (docs/CONTRACT.md) of, in order: the file
 `$HIL_CONTRACT`, the executable `$HIL_BIN` (the supervisor sets it), the repository's
 `target/release/hil` or `target/debug/hil`, or `hil` on PATH. Enum values, flag bits,
-service names and QoS are read from it, never written down here, so they cannot drift.
+service names and QoS are read from it, never written down here, so they cannot drift;
+`hil_client.messages` builds its ctypes classes from it too.
 """
 
 import ctypes
@@ -12,8 +13,6 @@ import os
 import pathlib
 import shutil
 import subprocess
-
-from . import messages
 
 
 class ContractError(Exception):
@@ -167,6 +166,8 @@ class Contract:
 
     def check_mirrors(self) -> None:
         """The version and every mirror of `messages`, and that every contract type has one."""
+        from . import messages
+
         if self.version != messages.CONTRACT_VERSION:
             raise ContractError(
                 f"hil_client mirrors contract version {messages.CONTRACT_VERSION}, the hil "
@@ -183,6 +184,9 @@ class Contract:
 
 
 def load_checked() -> Contract:
-    contract = Contract(load())
+    """The contract the mirrors were built from, checked against them."""
+    from . import messages
+
+    contract = Contract(messages.RAW)
     contract.check_mirrors()
     return contract

@@ -1,23 +1,43 @@
-"""ctypes mirrors of the contract's payloads (docs/CONTRACT.md, `hil contract --json`).
+"""ctypes classes of the contract's payloads, built at import from the contract of the hil
+build this process talks to (`hil contract --json`, docs/CONTRACT.md; see
+`hil_client.contract` for where it is read from).
 
-Written by hand, as any binding's would be, and checked against the contract of the
-hil build at import (`hil_client.contract`): a field out of place is an error naming
-it, before any port is opened. `type_name()` is the name iceoryx2 matches ports by.
+Nothing here restates a field: each class is made from the contract's field list, in
+order, and its offsets, sizes and alignment are checked against the contract's before
+any port is opened, so a field the C packing would place elsewhere is an error naming
+it. `type_name()` is the name iceoryx2 matches ports by.
 """
 
 import ctypes
 
-#: The contract version these mirrors were written for.
+from . import contract as _contract
+
+#: The contract version this client's code is written for: the layouts follow the hil
+#: build, but what the fields mean is this package's code.
 CONTRACT_VERSION = 5
+
+#: The contract the classes below are built from, as `hil contract --json` prints it.
+RAW = _contract.load()
 #: Joint lanes of every joint vector (unused lanes are zero).
-MAX_DOF = 7
+MAX_DOF = RAW["max_dof"]
 #: Cycles a lockstep batch of truths or telemetry holds at most.
-BATCH = 32
+BATCH = RAW["batch"]
 
 u32 = ctypes.c_uint32
 u64 = ctypes.c_uint64
 f64 = ctypes.c_double
 Joints = ctypes.c_double * MAX_DOF
+
+_PRIMITIVES = {
+    "u8": ctypes.c_uint8,
+    "u16": ctypes.c_uint16,
+    "u32": ctypes.c_uint32,
+    "u64": ctypes.c_uint64,
+    "i32": ctypes.c_int32,
+    "i64": ctypes.c_int64,
+    "f32": ctypes.c_float,
+    "f64": ctypes.c_double,
+}
 
 
 class _Payload(ctypes.Structure):
@@ -30,132 +50,39 @@ class _Payload(ctypes.Structure):
         return cls.TYPE_NAME
 
 
-class CycleStamps(ctypes.Structure):
-    _fields_ = [
-        ("tick_ns", u64),
-        ("state_sent_ns", u64),
-        ("state_received_ns", u64),
-        ("torque_sent_ns", u64),
-        ("torque_seen_ns", u64),
-        ("deadline_ns", u64),
-    ]
+def build(types: list) -> dict:
+    """ctypes classes of the contract's `types` (nested first), by name; raises
+    `ContractError` naming every field whose offset or size the class does not match."""
+    classes = {}
+    for layout in types:
+        name = layout["name"]
+        fields = []
+        for field in layout["fields"]:
+            element = _PRIMITIVES.get(field["type"]) or classes.get(field["type"])
+            if element is None:
+                raise _contract.ContractError(
+                    f"{name}.{field['name']}: type `{field['type']}` is neither a number nor "
+                    "a struct listed before it"
+                )
+            fields.append((field["name"], element * field["count"] if field["count"] != 1
+                           else element))
+        namespace = {"_fields_": fields, "__doc__": f"The contract's `{name}`."}
+        if layout.get("type_name"):
+            namespace["TYPE_NAME"] = layout["type_name"]
+            cls = type(name, (_Payload,), namespace)
+        else:
+            cls = type(name, (ctypes.Structure,), namespace)
+        found = _contract.mismatches(cls, layout)
+        if found:
+            raise _contract.ContractError(
+                f"the contract's layout of `{name}` is not what C packing gives its fields "
+                "(is the hil build for another platform?): " + "; ".join(found)
+            )
+        classes[name] = cls
+    return classes
 
 
-class State(_Payload):
-    TYPE_NAME = "hil::State"
-    _fields_ = [
-        ("seq", u64),
-        ("stamp_ns", u64),
-        ("t", f64),
-        ("dof", u32),
-        ("flags", u32),
-        ("q", Joints),
-        ("dq", Joints),
-    ]
-
-
-class Torque(_Payload):
-    TYPE_NAME = "hil::Torque"
-    _fields_ = [
-        ("answers", u64),
-        ("stamp_ns", u64),
-        ("received_ns", u64),
-        ("controller_id", u64),
-        ("dof", u32),
-        ("flags", u32),
-        ("u", Joints),
-    ]
-
-
-class Truth(_Payload):
-    TYPE_NAME = "hil::Truth"
-    _fields_ = [
-        ("seq", u64),
-        ("stamp_ns", u64),
-        ("t", f64),
-        ("dof", u32),
-        ("flags", u32),
-        ("latency_ns", u64),
-        ("stamps", CycleStamps),
-        ("qdd", Joints),
-        ("disturbance", Joints),
-        ("applied_u", Joints),
-        ("state", State),
-    ]
-
-
-class Telemetry(_Payload):
-    TYPE_NAME = "hil::Telemetry"
-    _fields_ = [
-        ("seq", u64),
-        ("stamp_ns", u64),
-        ("t", f64),
-        ("count", u64),
-        ("controller_id", u64),
-        ("dof", u32),
-        ("_reserved", u32),
-        ("qd", Joints),
-        ("e1", Joints),
-        ("dhat", Joints),
-        ("xhat", Joints),
-        ("nominal_acc", Joints),
-        ("u", Joints),
-    ]
-
-
-class TruthBatch(_Payload):
-    """Up to BATCH truths, `items[:len]` (plant -> monitor, lockstep)."""
-
-    TYPE_NAME = "hil::TruthBatch"
-    _fields_ = [("len", u32), ("_reserved", u32), ("items", Truth * BATCH)]
-
-
-class TelemetryBatch(_Payload):
-    """Up to BATCH telemetry samples, `items[:len]`. A controller may send these in
-    lockstep on `telemetry.batch` instead of one by one on `telemetry`; this client
-    sends one by one."""
-
-    TYPE_NAME = "hil::TelemetryBatch"
-    _fields_ = [("len", u32), ("_reserved", u32), ("items", Telemetry * BATCH)]
-
-
-class Event(_Payload):
-    TYPE_NAME = "hil::Event"
-    _fields_ = [
-        ("seq", u64),
-        ("stamp_ns", u64),
-        ("t", f64),
-        ("kind", u32),
-        ("source", u32),
-        ("value", u64),
-    ]
-
-
-class Announce(_Payload):
-    TYPE_NAME = "hil::Announce"
-    _fields_ = [
-        ("process", u32),
-        ("kind", u32),
-        ("pid", u32),
-        ("contract", u32),
-        ("instance_id", u64),
-        ("stamp_ns", u64),
-        ("cycles", u64),
-    ]
-
-
-#: Every mirror, by its contract name.
-MIRRORS = {
-    cls.__name__: cls
-    for cls in (
-        CycleStamps,
-        State,
-        Torque,
-        Truth,
-        Telemetry,
-        TruthBatch,
-        TelemetryBatch,
-        Event,
-        Announce,
-    )
-}
+#: Every payload class, by its contract name.
+MIRRORS = build(RAW["types"])
+# `State`, `Torque`, `Telemetry`, ... as module attributes.
+globals().update(MIRRORS)

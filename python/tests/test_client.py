@@ -44,6 +44,23 @@ class ContractCheck(unittest.TestCase):
         self.assertEqual(self.contract.version, messages.CONTRACT_VERSION)
         self.assertEqual(set(self.contract.types), set(messages.MIRRORS))
 
+    def test_the_classes_are_built_from_the_contracts_field_list(self):
+        torque = next(dict(t) for t in self.contract.raw["types"] if t["name"] == "Torque")
+        size = torque["size"]
+        gain = {"name": "gain", "offset": size, "size": 8, "type": "f64", "count": 1}
+        torque.update(fields=torque["fields"] + [gain], size=size + 8)
+        built = messages.build([torque])["Torque"]
+        self.assertEqual(ctypes.sizeof(built), size + 8)
+        self.assertEqual(built.gain.offset, size)
+        self.assertEqual(built.type_name(), "hil::Torque")
+        self.assertEqual([f[0] for f in built._fields_][-2:], ["u", "gain"])
+        # An offset C packing does not give is refused, naming the field.
+        torque["fields"][-1] = dict(gain, offset=size + 8)
+        with self.assertRaises(contract.ContractError) as e:
+            messages.build([torque])
+        self.assertIn(f"Torque.gain: offset {size} in the mirror, {size + 8} in the contract",
+                      str(e.exception))
+
     def test_swapped_fields_are_named_with_their_offsets(self):
         swapped = torque_like([RIGHT[1], RIGHT[0]] + RIGHT[2:])
         self.assertEqual(ctypes.sizeof(swapped), ctypes.sizeof(messages.Torque))

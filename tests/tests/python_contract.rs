@@ -63,34 +63,45 @@ fn refused_at_connect(python: &Path, name: &str, env: &[(&str, &str)], needles: 
     assert_nothing_left(&id);
 }
 
-/// A mirror with two fields swapped has the right size, so iceoryx2 alone would accept
-/// it and the plant would read a garbled torque; the client's check against `hil
-/// contract --json` refuses it at connect with a message naming the field.
+/// The client builds its ctypes classes from `hil contract --json` and checks each
+/// against the offsets the contract gives: a contract whose offsets C packing does not
+/// give its fields (here two fields swapped, same size, so iceoryx2 alone would accept
+/// it and the plant would read a garbled torque) is refused at connect, naming the field.
 #[test]
-fn a_wrong_struct_layout_in_python_is_refused_at_connect_naming_the_field() {
+fn a_contract_layout_python_cannot_build_is_refused_at_connect_naming_the_field() {
     let Some(python) = python() else { return };
     let _rt = realtime_lock();
-    let copy = TempDir::new("py-badlayout-lib");
-    patched_client(
-        copy.path(),
-        "messages.py",
-        "        (\"answers\", u64),\n        (\"stamp_ns\", u64),",
-        "        (\"stamp_ns\", u64),\n        (\"answers\", u64),",
+    let dir = TempDir::new("py-badlayout-lib");
+    let mut forged = serde_json::to_value(ipc_types::layout::contract()).unwrap();
+    let torque = forged["types"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .find(|t| t["name"] == "Torque")
+        .unwrap();
+    let fields = torque["fields"].as_array_mut().unwrap();
+    assert_eq!(
+        (&fields[0]["name"], &fields[1]["name"]),
+        (&"answers".into(), &"stamp_ns".into())
     );
-    let pythonpath = copy.path().to_string_lossy().into_owned();
+    fields[0]["offset"] = 8.into();
+    fields[1]["offset"] = 0.into();
+    let forged_path = dir.path().join("contract.json");
+    std::fs::write(&forged_path, forged.to_string()).unwrap();
+    let forged_path = forged_path.to_string_lossy().into_owned();
     refused_at_connect(
         &python,
         "py-badlayout",
-        &[("PYTHONPATH", &pythonpath)],
+        &[("HIL_CONTRACT", &forged_path)],
         &[
             "controller",
             "Torque.answers",
-            "offset 8 in the mirror, 0 in the contract",
+            "offset 0 in the mirror, 8 in the contract",
         ],
     );
 }
 
-/// Mirrors written for another contract version are refused by the client's own check;
+/// A client written for another contract version is refused by its own check;
 /// a controller that bypasses it (here: given a forged contract) and announces another
 /// version is refused by the supervisor. Either way one line and exit status 1.
 #[test]
