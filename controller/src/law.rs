@@ -53,8 +53,9 @@ pub fn tracking_law(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Reference;
     use crate::testkit::{joints, paper_two_link_params, rk4};
-    use crate::{Reference, nominal::TwoLinkModel};
+    use dynamics::{Pendulum, PendulumParams, TwoLink};
     use scenario::{Shape, Signal};
 
     /// Runs the law with `dhat` = the true (acceleration) disturbance on the plant
@@ -104,11 +105,11 @@ mod tests {
 
     #[test]
     fn law_with_exact_estimate_gives_de2_equal_minus_k_e2_one_link() {
-        let nominal = Nominal::Pendulum(crate::nominal::PendulumModel {
+        let nominal = Nominal::Pendulum(Pendulum::new(&PendulumParams {
             gravity_accel: 3.9,
             damping: 0.0,
             g0: 0.8,
-        });
+        }));
         let reference = [Signal {
             offset: 0.0,
             amplitude: 1.0,
@@ -122,9 +123,7 @@ mod tests {
 
     #[test]
     fn law_with_exact_estimate_gives_de2_equal_minus_k_e2_two_link() {
-        let nominal = Nominal::TwoLink(TwoLinkModel {
-            params: paper_two_link_params(),
-        });
+        let nominal = Nominal::TwoLink(TwoLink::new(&paper_two_link_params()));
         let reference = crate::testkit::paper_two_link_reference();
         check_error_dynamics(nominal, &reference, &[0.5, -0.3], |t| {
             joints(&[3.0 * (2.0 * t).cos(), -4.0])

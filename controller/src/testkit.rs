@@ -2,8 +2,9 @@
 //! closed-loop runner and an allocation counter. Deliberately independent of the `plant`
 //! crate: the true models are written as `qdd = f(q, dq) + B(q) (u + d_torque) + d_acc`.
 
-use crate::nominal::{Nominal, PendulumModel, TwoLinkModel};
+use crate::nominal::Nominal;
 use crate::{Controller, Joints, MAX_DOF};
+use dynamics::{Pendulum, PendulumParams, TwoLink};
 use scenario::{ModelConfig, Scenario, TwoLinkParams};
 
 pub fn joints(v: &[f64]) -> Joints {
@@ -93,12 +94,12 @@ impl TruePlant {
     /// disturbance.
     pub fn from_scenario(s: &Scenario) -> TruePlant {
         let model = match &s.plant.model {
-            ModelConfig::OneLink(m) => Nominal::Pendulum(PendulumModel {
+            ModelConfig::OneLink(m) => Nominal::Pendulum(Pendulum::new(&PendulumParams {
                 gravity_accel: 0.5 * m.mass * m.gravity * m.length / m.inertia,
                 damping: m.damping / m.inertia,
                 g0: m.inertia,
-            }),
-            ModelConfig::TwoLink(p) => Nominal::TwoLink(TwoLinkModel { params: p.clone() }),
+            })),
+            ModelConfig::TwoLink(p) => Nominal::TwoLink(TwoLink::new(p)),
             // The true URDF chain as a "nominal" model: f0 + B0 (u + d) is exact.
             ModelConfig::Urdf(u) => {
                 Nominal::Urdf(Box::new(crate::nominal::UrdfNominal::new(u.robot())))
@@ -237,11 +238,11 @@ pub fn run_known_plant(
     d: impl Fn(f64) -> f64 + 'static,
     duration: f64,
 ) -> Vec<Sample> {
-    let nominal = Nominal::Pendulum(PendulumModel {
+    let nominal = Nominal::Pendulum(Pendulum::new(&PendulumParams {
         gravity_accel: 3.9,
         damping: 0.0,
         g0: 0.8,
-    });
+    }));
     let reference = crate::Reference::new(&[scenario::Signal {
         offset: 0.0,
         amplitude: 1.0,

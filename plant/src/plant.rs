@@ -110,12 +110,11 @@ impl Plant {
     /// The true joint acceleration at the current state under actuator torque `u` at time
     /// `t` (the dynamics see `u + d(t)`). While braked the joints are locked, so it is 0.
     pub fn acceleration(&self, t: f64, u: &Joints) -> Joints {
-        let mut qdd = [0.0; MAX_DOF];
-        if !self.braked {
-            let tau = self.total_torque(t, u);
-            self.model.acceleration(&self.q, &self.dq, &tau, &mut qdd);
+        if self.braked {
+            return [0.0; MAX_DOF];
         }
-        qdd
+        let tau = self.total_torque(t, u);
+        self.model.forward_dynamics(&self.q, &self.dq, &tau)
     }
 
     #[inline]
@@ -153,7 +152,7 @@ impl Plant {
                 for i in 0..MAX_DOF {
                     tau[i] = u[i] + cached.1[i];
                 }
-                model.acceleration(q, dq, &tau, out);
+                *out = model.forward_dynamics(q, dq, &tau);
             });
         }
     }

@@ -173,8 +173,7 @@ fn two_link_terms_match_a_literal_transcription_of_eq_48() {
         }
         // And the forward dynamics solves Eq. (47): M qdd = tau - C dq - G - D dq.
         let tau = joints(&[1.5, -0.7]);
-        let mut qdd = [0.0; plant::MAX_DOF];
-        model.acceleration(&q, &dq, &tau, &mut qdd);
+        let qdd = model.forward_dynamics(&q, &dq, &tau);
         for i in 0..2 {
             let lhs = expected_m[i][0] * qdd[0] + expected_m[i][1] * qdd[1];
             let rhs = tau[i] - (c[i][0] * dq1 + c[i][1] * dq2) - gv[i] - p.friction[i] * dq[i];
@@ -196,8 +195,7 @@ fn one_link_acceleration_solves_eq_44() {
     assert!(matches!(model, Model::OneLink(_)));
     assert_eq!(model.dof(), 1);
     for (q, dq, tau) in [(0.0, 0.0, 0.0), (1.0, -0.5, 2.0), (-2.5, 3.0, -1.0)] {
-        let mut out = [0.0; plant::MAX_DOF];
-        model.acceleration(&joints(&[q]), &joints(&[dq]), &joints(&[tau]), &mut out);
+        let out = model.forward_dynamics(&joints(&[q]), &joints(&[dq]), &joints(&[tau]));
         let residual =
             p.inertia * out[0] + 0.5 * p.mass * p.gravity * p.length * q.sin() + p.damping * dq
                 - tau;

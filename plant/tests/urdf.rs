@@ -7,14 +7,13 @@ mod common;
 
 use common::*;
 use dynamics::alloc_count::{CountingAlloc, allocations};
-use plant::model::UrdfModel;
 use plant::{Dynamics, Joints, MAX_DOF, Model, OneLink, Plant, TwoLink};
 use proptest::prelude::*;
 use scenario::{ModelConfig, Scenario};
 
-fn urdf_of(s: &Scenario) -> UrdfModel {
+fn urdf_of(s: &Scenario) -> dynamics::Robot {
     match &s.plant.model {
-        ModelConfig::Urdf(u) => UrdfModel::new(u),
+        ModelConfig::Urdf(u) => u.robot(),
         _ => panic!("{} is not a URDF scenario", s.name),
     }
 }
@@ -34,9 +33,7 @@ fn hand_two_link() -> TwoLink {
 }
 
 fn qdd(m: &impl Dynamics, q: &Joints, dq: &Joints, tau: &Joints) -> Joints {
-    let mut out = [0.0; MAX_DOF];
-    m.acceleration(q, dq, tau, &mut out);
-    out
+    m.forward_dynamics(q, dq, tau)
 }
 
 fn rel_err(a: f64, b: f64) -> f64 {
@@ -57,7 +54,7 @@ proptest! {
     #[test]
     fn one_link_urdf_reproduces_eq_44((q, dq, tau) in state(1)) {
         let (hand, urdf) = (hand_one_link(), urdf_of(&load("one_link_urdf")));
-        let r = urdf.robot();
+        let r = &urdf;
         let (a0, a1) = (qdd(&hand, &q, &dq, &[0.0; MAX_DOF]), qdd(&hand, &q, &dq, &joints(&[1.0])));
         let m_hand = 1.0 / (a1[0] - a0[0]);
         let h_hand = -a0[0] * m_hand;
@@ -67,7 +64,7 @@ proptest! {
         let (a, b) = (qdd(&urdf, &q, &dq, &tau), qdd(&hand, &q, &dq, &tau));
         prop_assert!(rel_err(a[0], b[0]) < 1e-12, "qdd {a:?} vs {b:?}");
         prop_assert!(a[1..].iter().all(|&x| x == 0.0));
-        prop_assert!(rel_err(urdf.energy(&q, &dq), hand.energy(q[0], dq[0])) < 1e-12);
+        prop_assert!(rel_err(urdf.energy(&q, &dq), hand.energy(&q, &dq)) < 1e-12);
     }
 
     /// Eqs. (47)-(48): `M`, `h = C dq + G + D dq` and `qdd` of the URDF against the
@@ -75,7 +72,7 @@ proptest! {
     #[test]
     fn two_link_urdf_reproduces_eq_48((q, dq, tau) in state(2)) {
         let (hand, urdf) = (hand_two_link(), urdf_of(&load("two_link_urdf")));
-        let r = urdf.robot();
+        let r = &urdf;
         let (m_hand, c, g) = (hand.mass_matrix(&q), hand.coriolis(&q, &dq), hand.gravity(&q));
         let m = r.mass_matrix(&q);
         let scale = m_hand.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -131,7 +128,7 @@ fn urdf_plants_follow_the_hand_coded_trajectories() {
 fn gravity_compensated_panda_holds_still_in_the_plant() {
     let s = load("panda");
     let mut p = Plant::from_scenario(&s);
-    let robot = urdf_of(&s).robot().clone();
+    let robot = urdf_of(&s);
     no_disturbance_plant(&mut p, &s);
     let q0 = *p.q();
     for k in 0..10_000 {

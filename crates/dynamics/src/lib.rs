@@ -1,5 +1,11 @@
-//! Rigid-body dynamics of serial robot arms, loaded from URDF.
+//! Rigid-body dynamics of serial robot arms: the paper's closed-form models and any chain
+//! loaded from URDF, behind one trait.
 //!
+//! - [`Dynamics`] is what a model offers (forward dynamics, drift, mass matrix products,
+//!   energy); the plant integrates its true model through it and the controller inverts its
+//!   nominal one.
+//! - [`analytic`] has the paper's one-link and two-link arms and the pendulum in
+//!   acceleration form, with their parameter types.
 //! - [`urdf::load_file`] reads a URDF with `urdf-rs` and reduces it to a [`Robot`]: a
 //!   serial chain of at most [`MAX_DOF`] revolute, continuous or prismatic joints on a
 //!   fixed base (fixed joints folded into the bodies), or a one-line error naming the
@@ -18,12 +24,16 @@
 //! sources: docs/DYNAMICS.md.
 
 pub mod alloc_count;
+pub mod analytic;
 pub mod bench;
+mod model;
 mod robot;
 pub mod spatial;
 pub mod urdf;
 mod xml_depth;
 
+pub use analytic::{OneLink, OneLinkParams, Pendulum, PendulumParams, TwoLink, TwoLinkParams};
+pub use model::Dynamics;
 pub use robot::{
     ChainError, DEFAULT_FRICTION_VELOCITY, Joint, JointKind, Joints, Limits, MAX_DOF, MassMatrix,
     Robot, STANDARD_GRAVITY, Scales, cholesky_in_place, cholesky_solve, inertia_tensor, mass_times,

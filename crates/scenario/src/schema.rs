@@ -1,6 +1,7 @@
 //! The scenario schema. Field names are the TOML keys; see `scenarios/*.toml` for examples
 //! and README "Scenario files" for the reference.
 
+pub use dynamics::{OneLinkParams, PendulumParams, TwoLinkParams};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -266,37 +267,6 @@ impl<'de> Deserialize<'de> for Scale {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OneLinkParams {
-    /// Moment of inertia M (kg m^2).
-    pub inertia: f64,
-    /// Link mass m (kg).
-    pub mass: f64,
-    /// Link length l (m).
-    pub length: f64,
-    /// Gravity g (m/s^2).
-    pub gravity: f64,
-    /// Viscous friction coefficient (N m s/rad).
-    pub damping: f64,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TwoLinkParams {
-    pub m1: f64,
-    pub m2: f64,
-    pub l1: f64,
-    pub l2: f64,
-    /// Distance from joint 1 to link 1's centre of mass.
-    pub lc1: f64,
-    /// Distance from joint 2 to link 2's centre of mass.
-    pub lc2: f64,
-    pub gravity: f64,
-    /// Viscous friction diagonal D (N m s/rad), one per joint.
-    pub friction: [f64; 2],
-}
-
 /// `offset + amplitude * shape(omega * t)`, used for references and disturbances.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -401,21 +371,12 @@ pub struct ControllerConfig {
 pub enum NominalConfig {
     /// `f0 = -gravity_accel sin q - damping dq`, `B0 = 1 / g0` (the paper's `g0` is the
     /// nominal inverse input gain, so the law is `u = g0 (...)`).
-    Pendulum(PendulumNominal),
+    Pendulum(PendulumParams),
     /// Rigid-body two-link model: `f0 = M^-1 (-C dq - G - D dq)`, `B0 = M^-1`.
     TwoLink(TwoLinkParams),
     /// Any serial chain from a URDF (possibly another file than the plant's, or the same
     /// with scale factors): `f0 = -M^-1 (h + friction)`, `B0 = M^-1`.
     Urdf(UrdfConfig),
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PendulumNominal {
-    pub gravity_accel: f64,
-    #[serde(default)]
-    pub damping: f64,
-    pub g0: f64,
 }
 
 /// Tracking law Eq. (8): `e2 = de1 + a1 e1`, `u = B0^-1 (k e2 - f0 + v - dhat)`.
