@@ -11,7 +11,7 @@
 
 use crate::Controller;
 use ipc_types::messages::{State, Telemetry, Torque, plant_flags};
-use runtime::node::{Answered, ControllerCycle};
+use runtime::node::{ControllerCycle, ControllerReply};
 
 pub struct ControllerNode {
     controller: Controller,
@@ -58,11 +58,11 @@ impl ControllerNode {
 }
 
 impl ControllerCycle for ControllerNode {
-    fn answer(&mut self, state: &State, received_ns: u64) -> Answered {
+    fn answer(&mut self, state: &State, received_ns: u64) -> ControllerReply {
         self.observe(state);
         let out = self.controller.step(state.t, &state.q, &state.dq);
         let dof = self.controller.dof() as u32;
-        let answered = Answered {
+        let answered = ControllerReply {
             torque: Torque {
                 answers: state.seq,
                 stamp_ns: 0,

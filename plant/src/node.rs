@@ -23,8 +23,8 @@ use ipc_types::messages::{
     CycleStamps, Event, EventKind, EventRecord, Process, State, Truth, cycle_flags, plant_flags,
 };
 use period::{integrate, plan};
-use runtime::cli::Mode;
-use runtime::node::{Answer, Closed, CycleInput, PlantCycle};
+use runtime::mode::Mode;
+use runtime::node::{Answer, CycleInput, CycleOutcome, PlantCycle};
 use runtime::realtime::RealtimeReport;
 use runtime::reports::PlantTiming;
 use runtime::timing::CycleTiming;
@@ -262,7 +262,7 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
         }
     }
 
-    fn finish(&mut self, input: &CycleInput) -> Closed<'_> {
+    fn finish(&mut self, input: &CycleInput) -> CycleOutcome<'_> {
         self.n_raised = 0;
         let k = input.k;
         // Nothing moved since the state was sent: this is that state, for the truth.
@@ -414,7 +414,7 @@ impl<P: FaultPolicy> PlantCycle for PlantNode<P> {
             self.raise(EventKind::StateDiverged, k, t, 0);
         }
         self.cycles_run = k + 1;
-        Closed {
+        CycleOutcome {
             truth,
             events: &self.raised[..self.n_raised],
             stop: self.stopped,

@@ -1,22 +1,22 @@
 //! `controller`: the tracking controller as a process. The controller node serves the
-//! plant's states over iceoryx2; between states it watches the plant (run end, death,
-//! silence). It never sees the plant's ground truth.
+//! plant's states over the run's transport (iceoryx2 or a Unix socket); between states
+//! it watches the plant (run end, death, silence). It never sees the plant's ground truth.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Parser;
 use controller::{Controller, ControllerNode, registry};
-use ipc_types::messages::{AnnounceKind, EventKind, Process, State};
-use runtime::cli::{ControllerArgs, Mode, OnPlantLoss, run_main};
-use runtime::clock::{now_ns, process_cpu_ns};
+use ipc_types::messages::{EventKind, Process, State};
+use runtime::cli::{ControllerArgs, OnPlantLoss, run_main};
 use runtime::delay::DelayInjector;
-use runtime::link::{self, Link};
+use runtime::deploy::{ControllerEnd, ControllerSetup, LoopSpec, serve_controller};
+use runtime::link;
+use runtime::mode::Mode;
 use runtime::namespace::PeerState;
 use runtime::reports::ControllerStats;
 use runtime::schedule::serve::{Serve, ServeEnd, Supervision};
-use runtime::transport::iceoryx::IoxControllerPort;
 use runtime::wait::WaitStrategy;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// The end of the run and the plant's liveness are checked whenever no state came for
 /// this long (the plant waits for our goodbye, so this bounds its exit time).
@@ -32,29 +32,22 @@ fn run(args: ControllerArgs) -> Result<()> {
     for warning in registry::warnings(&scenario, &args.controller) {
         runtime::say!("controller: {warning}");
     }
-    runtime::realtime::apply(&args.looping.realtime_request(), "controller");
-    let link = Link::open(
-        &args.run.run_id,
-        Process::Controller,
-        args.run.mode.delivery(),
-    )?;
-    if let PeerState::Alive(pid) = link.peer(Process::Controller)? {
-        bail!(
-            "run `{}` already has a live controller (pid {pid}); refusing to join it",
-            args.run.run_id
-        );
-    }
     let instance_id = link::instance_id();
-    let wait = args.wait_config();
-    let mut port = IoxControllerPort::open(&link, wait, instance_id)?;
-    let mut node = ControllerNode::new(control, instance_id);
-    let serve = Serve {
-        check_every_ns: CHECK_EVERY_NS,
-        period_ns: (args.run.mode == Mode::Realtime)
-            .then(|| (1e9 / scenario.run.rate_hz).round() as u64),
+    let setup = ControllerSetup {
+        spec: LoopSpec::of_run(args.run.mode, args.looping.transport),
+        run_id: args.run.run_id.clone(),
+        realtime: args.looping.realtime_request(),
+        wait: args.wait_config(),
+        instance_id,
+        startup_timeout: Duration::from_secs_f64(args.run.startup_timeout),
+        serve: Serve {
+            check_every_ns: CHECK_EVERY_NS,
+            period_ns: (args.run.mode == Mode::Realtime)
+                .then(|| (1e9 / scenario.run.rate_hz).round() as u64),
+        },
     };
+    let mut node = ControllerNode::new(control, instance_id);
     let mut watch = PlantWatch {
-        link: &link,
         args: &args,
         rate_hz: scenario.run.rate_hz,
         injector: args
@@ -65,30 +58,25 @@ fn run(args: ControllerArgs) -> Result<()> {
         stall_reported: false,
         loss_reported: false,
     };
-    let (cpu0, wall0) = (process_cpu_ns(), now_ns());
-    let (end, answered) = serve.run(&mut node, &mut port, &mut watch)?;
-
-    // Telemetry first: the monitor takes the goodbye to mean every cycle's has come.
-    let flushed = port.flush();
-    let _ = port.control.say(AnnounceKind::Goodbye, answered);
-    flushed.context("sending the last telemetry")?;
-    let end = match end {
+    let served = serve_controller(&setup, &mut node, &mut watch)?;
+    let end = match served.end {
         ServeEnd::Stopped(reason) => reason,
-        ServeEnd::Closed => "the plant closed the stream".to_string(),
+        ServeEnd::PeerClosed => "the plant closed the stream".to_string(),
         ServeEnd::Interrupted => "interrupted".to_string(),
     };
+    let answered = served.answered;
     if let Some(dir) = &args.run.out {
-        let wall = (now_ns() - wall0) as f64;
+        let wall = served.wall_ns as f64;
         ControllerStats {
             controller: args.controller.clone(),
             answered,
             end: end.clone(),
-            cpu_share: (process_cpu_ns() - cpu0) as f64 / wall.max(1.0),
+            cpu_share: served.cpu_ns as f64 / wall.max(1.0),
             wall_s: wall / 1e9,
-            wake_ups: port.wake_ups(),
+            wake_ups: served.wake_ups,
             wake_early_us: (args.looping.wait == WaitStrategy::Hybrid
                 && args.run.mode == Mode::Realtime)
-                .then(|| port.wake_early_ns() as f64 / 1e3),
+                .then(|| served.wake_early_ns as f64 / 1e3),
         }
         .write(dir)?;
     }
@@ -101,7 +89,6 @@ fn run(args: ControllerArgs) -> Result<()> {
 /// What the controller process knows of its plant between states: it ends serving when
 /// the plant ends the run, dies, or stays silent too long, and reports a stall once.
 struct PlantWatch<'a> {
-    link: &'a Link,
     args: &'a ControllerArgs,
     rate_hz: f64,
     injector: Option<DelayInjector>,
@@ -112,9 +99,9 @@ struct PlantWatch<'a> {
 }
 
 impl PlantWatch<'_> {
-    fn report(&self, port: &IoxControllerPort, stalled: bool) -> Result<()> {
+    fn report(&self, port: &ControllerEnd, stalled: bool) -> Result<()> {
         let k = self.last_seq.unwrap_or(0);
-        port.send_event(link::event(
+        port.iox.send_event(link::event(
             Process::Controller,
             EventKind::PlantLost,
             k,
@@ -124,7 +111,7 @@ impl PlantWatch<'_> {
     }
 }
 
-impl Supervision<IoxControllerPort> for PlantWatch<'_> {
+impl Supervision<ControllerEnd> for PlantWatch<'_> {
     fn before_send(&mut self) {
         if let Some(injector) = self.injector.as_mut() {
             injector.delay();
@@ -137,18 +124,18 @@ impl Supervision<IoxControllerPort> for PlantWatch<'_> {
         self.last_seq = Some(state.seq);
     }
 
-    fn idle(&mut self, port: &mut IoxControllerPort) -> Result<Option<String>> {
-        if port.run_ended()? {
+    fn idle(&mut self, port: &mut ControllerEnd) -> Result<Option<String>> {
+        if port.iox.run_ended()? {
             return Ok(Some("run ended".to_string()));
         }
         let k = self.last_seq.unwrap_or(0);
-        let lost = match self.link.peer(Process::Plant)? {
+        let lost = match port.link.peer(Process::Plant)? {
             PeerState::Dead(pid) => Some((format!("process {pid} died"), format!("pid {pid}"))),
             // Its dead node is removed by the first process that leaves the run: a plant
             // that sent states and is gone without ending the run died.
             PeerState::Absent if self.last_seq.is_some() => {
                 // A plant that ended the run between the two looks is not lost.
-                if port.run_ended()? {
+                if port.iox.run_ended()? {
                     return Ok(Some("run ended".to_string()));
                 }
                 Some((

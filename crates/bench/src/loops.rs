@@ -21,10 +21,12 @@ use ipc_types::messages::{Process, Torque};
 use plant::PlantNode;
 use runner::experiment::DEFAULT_FIFO_PRIORITY;
 use runtime::clock::{process_cpu_ns, thread_cpu_ns};
+use runtime::deploy::{Placement, ScheduleTiming, Transport};
 use runtime::link::{Link, Local};
+use runtime::mode::Mode;
 use runtime::realtime;
 use runtime::schedule::serve::{Serve, ServeEnd, Supervision};
-use runtime::schedule::{Clocked, Lockstep, RunEnd, Schedule};
+use runtime::schedule::{Clocked, RunEnd};
 use runtime::timing::MissCauses;
 use runtime::transport::ControllerPort;
 use runtime::transport::direct::Direct;
@@ -87,20 +89,28 @@ impl LoopResult {
     }
 }
 
-/// Runs the plant node under the lockstep or the clocked schedule.
+/// Runs the plant node under the lockstep or the clocked schedule, over `transport`
+/// with the two sides placed as `placement` says.
 fn run_plant(
     node: &mut PlantNode,
     port: &mut impl runtime::transport::PlantPort,
     realtime: bool,
+    (transport, placement): (Transport, Placement),
 ) -> Result<RunEnd> {
-    if realtime {
-        Clocked::default().run(node, port)
-    } else {
-        Lockstep {
-            timeout: LOCKSTEP_TIMEOUT,
-        }
-        .run(node, port)
-    }
+    let spec = runtime::deploy::LoopSpec {
+        mode: if realtime {
+            Mode::Realtime
+        } else {
+            Mode::Lockstep
+        },
+        transport,
+        placement,
+    };
+    let timing = ScheduleTiming {
+        lockstep_timeout: LOCKSTEP_TIMEOUT,
+        clocked: Clocked::default(),
+    };
+    spec.run_schedule(&timing, node, port)
 }
 
 /// How the loop is run: its rate and duration, paced by the clock or in lockstep.
@@ -209,7 +219,12 @@ pub fn over_uds(scenario_path: &Path, controller: &str, spec: LoopSpec) -> Resul
     };
     let mut node = PlantNode::from_scenario(&setup.scenario);
     let cpu0 = process_cpu_ns();
-    let end = run_plant(&mut node, &mut port, realtime)?;
+    let end = run_plant(
+        &mut node,
+        &mut port,
+        realtime,
+        (Transport::Uds, Placement::Processes),
+    )?;
     let plant_cpu_ns = process_cpu_ns() - cpu0;
 
     // End of run: the peer sees end of file and answers with its CPU time.
@@ -278,7 +293,7 @@ pub fn uds_controller_peer(args: &SocketController) -> Result<()> {
         period_ns: None,
     };
     let (end, answered) = serve.run(&mut node, &mut port, &mut ())?;
-    if end != ServeEnd::Closed {
+    if end != ServeEnd::PeerClosed {
         bail!("the controller stopped serving: {end:?}");
     }
     write_frame(
@@ -380,7 +395,12 @@ pub fn over_local(
         port.handshake(&link, 0, Duration::from_secs(10))?;
         let mut node = PlantNode::from_scenario(scenario);
         let cpu0 = thread_cpu_ns();
-        let end = run_plant(&mut node, &mut port, realtime)?;
+        let end = run_plant(
+            &mut node,
+            &mut port,
+            realtime,
+            (Transport::Iceoryx2, Placement::Threads),
+        )?;
         Ok((node, end, thread_cpu_ns() - cpu0))
     };
     let plant = plant_side();
@@ -413,10 +433,12 @@ pub fn in_process(scenario_path: &Path, controller: &str) -> Result<f64> {
     let node = ControllerNode::new(Controller::from_scenario(&scenario, controller)?, 1);
     let mut port = Direct::new(node, ());
     let mut plant = PlantNode::from_scenario(&scenario);
-    let end = Lockstep {
-        timeout: Duration::MAX,
-    }
-    .run(&mut plant, &mut port)?;
+    let spec = runtime::deploy::LoopSpec {
+        mode: Mode::Lockstep,
+        transport: Transport::Local,
+        placement: Placement::InProcess,
+    };
+    let end = spec.run_schedule(&ScheduleTiming::unbounded(), &mut plant, &mut port)?;
     Ok(end.cycles_run as f64 / (end.ended_ns.saturating_sub(end.started_ns).max(1) as f64 * 1e-9))
 }
 

@@ -22,7 +22,7 @@ use runtime::link::{Link, Pub, Sub, publish, receive};
 use runtime::namespace::PeerState;
 use runtime::transport::monitoring::Incoming;
 use runtime::two_host::BridgeArgs;
-use runtime::wait::{WaitStrategy, Waited, Waiter};
+use runtime::wait::{WaitStrategy, WaitOutcome, Waiter};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
@@ -217,7 +217,7 @@ fn forward(
     let mut last_peer_check = Instant::now();
     loop {
         match waiter.wait(None, Some(now_ns() + heartbeat_ns), || receive(torques))? {
-            Waited::Ready(torque) => {
+            WaitOutcome::Ready(torque) => {
                 let residence_ns =
                     inbound
                         .arrivals
@@ -232,8 +232,8 @@ fn forward(
                     residence_ns,
                 });
             }
-            Waited::Interrupted => bail!("interrupted"),
-            Waited::TimedOut | Waited::Closed => {}
+            WaitOutcome::Interrupted => bail!("interrupted"),
+            WaitOutcome::TimedOut | WaitOutcome::PeerClosed => {}
         }
         // Telemetry before announcements: the goodbye must follow the last cycle's.
         telemetry.drain(|m| {

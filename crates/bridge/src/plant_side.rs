@@ -22,7 +22,7 @@ use runtime::link::{Link, Pub, Sub, publish, receive};
 use runtime::namespace::PeerState;
 use runtime::timing::LatencyUs;
 use runtime::two_host::{BridgeArgs, NetworkShare};
-use runtime::wait::{WaitStrategy, Waited, Waiter};
+use runtime::wait::{WaitStrategy, WaitOutcome, Waiter};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
@@ -304,13 +304,13 @@ fn forward(
     let mut last_peer_check = Instant::now();
     loop {
         match waiter.wait(None, Some(now_ns() + heartbeat_ns), || receive(states))? {
-            Waited::Ready(state) => {
+            WaitOutcome::Ready(state) => {
                 let departure = wire.send(&Frame::State(state));
                 inbound.departures.put(state.seq, departure);
                 events.last_seq.store(state.seq, Ordering::Relaxed);
             }
-            Waited::Interrupted => bail!("interrupted"),
-            Waited::TimedOut | Waited::Closed => {}
+            WaitOutcome::Interrupted => bail!("interrupted"),
+            WaitOutcome::TimedOut | WaitOutcome::PeerClosed => {}
         }
         while let Some(a) = receive(control_in)? {
             // Only this host's processes go out: what came in is published here too.

@@ -12,6 +12,7 @@ use anyhow::{Context, Result, bail};
 use monitor::{Keep, Summary};
 use runtime::cli::{ControllerArgs, LoopArgs, Mode, MonitorArgs, OnPlantLoss, PlantArgs, RunArgs};
 use runtime::delay::{DelaySpec, Nanos};
+use runtime::deploy::Transport;
 use runtime::margin::MarginMode;
 use runtime::reports::{PlantTiming, SafeStop};
 use runtime::two_host::Role;
@@ -115,6 +116,8 @@ pub struct Experiment {
     pub two_host: Option<TwoHostSpec>,
     /// Faults of the network between the hosts (`partition@`, `netdelay@`, `netloss@`).
     pub net_faults: Vec<NetFault>,
+    /// What carries state and torque between plant and controller (`--transport`).
+    pub transport: Transport,
 }
 
 /// `--role plant --listen tcp/ADDR:PORT` or `--role controller --connect tcp/ADDR:PORT`.
@@ -159,6 +162,7 @@ impl Experiment {
             startup_timeout: Duration::from_secs(15),
             two_host: None,
             net_faults: Vec::new(),
+            transport: Transport::Iceoryx2,
         }
     }
 
@@ -195,6 +199,7 @@ impl Experiment {
                 .map_err(anyhow::Error::msg)?;
         }
         crate::two_host::check_spec(self)?;
+        crate::transport_check::check(self)?;
         if self.lockstep_latency.is_some() && self.mode == RunMode::Realtime {
             bail!(
                 "--latency is the lockstep latency model; in real time the latency is measured \
@@ -351,6 +356,7 @@ impl Experiment {
             runtime::say!("hil: warning: --wait spin: {note}");
         }
         let looping = |cpu: Option<usize>, default_cpu: usize, fifo: Option<i32>| LoopArgs {
+            transport: self.transport,
             wait: k.wait,
             margin: k.margin,
             cpu: cpu.or(pin.then_some(default_cpu)),
@@ -378,6 +384,9 @@ impl Experiment {
         };
         let env = || external::environment(&controller, &bin_dir.join("hil"));
         let controller = match &self.source {
+            ControllerSource::Builtin if self.transport == Transport::Local => {
+                ControllerPlan::InPlant
+            }
             ControllerSource::Builtin => ControllerPlan::Builtin(controller),
             ControllerSource::Command(command) => ControllerPlan::Command {
                 argv: external::split_command(command).map_err(anyhow::Error::msg)?,
@@ -401,6 +410,7 @@ impl Experiment {
                 tick_spin_us: 60,
                 torque_spin_us: 50,
                 latency: self.lockstep_latency,
+                controller: (self.transport == Transport::Local).then(|| self.controller.clone()),
             },
             controller,
             monitor: monitor.then(|| MonitorArgs {

@@ -8,11 +8,18 @@ use controller::{Controller, ControllerNode};
 use monitor::metrics::Metrics;
 use monitor::{CycleRecord, Keep, Recorder};
 use plant::PlantNode;
+use runtime::deploy::{LoopSpec, Placement, ScheduleTiming, Transport};
+use runtime::mode::Mode;
 use runtime::reports::PlantTiming;
-use runtime::schedule::{Lockstep, Schedule};
 use runtime::transport::direct::Direct;
 use scenario::Scenario;
-use std::time::Duration;
+
+/// The in-process loop: lockstep, the controller called in place, in one thread.
+const IN_PROCESS: LoopSpec = LoopSpec {
+    mode: Mode::Lockstep,
+    transport: Transport::Local,
+    placement: Placement::InProcess,
+};
 
 /// An in-process run: its records (when kept), the metrics over all of them and the
 /// plant's own account.
@@ -44,17 +51,9 @@ pub fn run_with(
     let mut port = Direct::new(controller, Recorder::in_order(scenario, keep));
     let mut plant = PlantNode::from_scenario(scenario).with_lockstep_latency(latency_ns);
     let start = std::time::Instant::now();
-    let end = Lockstep {
-        timeout: Duration::MAX,
-    }
-    .run(&mut plant, &mut port)?;
+    let end = IN_PROCESS.run_schedule(&ScheduleTiming::unbounded(), &mut plant, &mut port)?;
     let loop_seconds = start.elapsed().as_secs_f64();
-    let report = plant.report(
-        runtime::cli::Mode::Lockstep,
-        Default::default(),
-        1.0,
-        loop_seconds,
-    );
+    let report = plant.report(IN_PROCESS.mode, Default::default(), 1.0, loop_seconds);
     let metrics = port.tap.metrics().finish();
     let (records, _) = port.tap.into_parts();
     Ok(InProcessRun {

@@ -29,4 +29,5 @@ pub mod replay;
 pub mod run_dir;
 mod run_end;
 pub mod supervisor;
+mod transport_check;
 pub mod two_host;

@@ -56,7 +56,7 @@ impl Plan {
         let controller = match &self.controller {
             ControllerPlan::Builtin(args) => args.looping.cpu,
             ControllerPlan::Command { realtime, .. } => realtime.cpu,
-            ControllerPlan::ByHand { .. } => None,
+            ControllerPlan::ByHand { .. } | ControllerPlan::InPlant => None,
         };
         [self.plant.looping.cpu, controller]
             .into_iter()
@@ -84,6 +84,9 @@ pub enum ControllerPlan {
         env: Vec<(String, String)>,
         timeout: Duration,
     },
+    /// Nothing is started: the plant calls the controller in place (`--transport local`)
+    /// and announces it from its own process.
+    InPlant,
 }
 
 /// A fault as it was carried out.
@@ -179,6 +182,7 @@ impl Session<'_> {
                 ControllerPlan::ByHand { .. } => {
                     bail!("a controller started by hand cannot be started by the supervisor")
                 }
+                ControllerPlan::InPlant => bail!("the plant runs this controller in place"),
             },
             (Process::Monitor, Some(monitor)) => (own("monitor"), to_argv(monitor), &[][..], None),
             (Process::Bridge, _) => match &self.plan.two_host {
@@ -288,6 +292,7 @@ impl Session<'_> {
 
     fn start(&mut self, process: Process) -> Result<()> {
         let (pid, timeout) = match (process, &self.plan.controller) {
+            (Process::Controller, ControllerPlan::InPlant) => return Ok(()),
             (Process::Controller, ControllerPlan::ByHand { env, timeout }) => {
                 eprintln!(
                     "{}",

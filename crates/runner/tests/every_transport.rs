@@ -14,7 +14,7 @@ use runtime::schedule::serve::{Serve, Supervision};
 use runtime::schedule::{Lockstep, Schedule};
 use runtime::transport::direct::Direct;
 use runtime::transport::iceoryx::{IoxControllerPort, IoxPlantPort, WaitConfig};
-use runtime::transport::tapped::Tapped;
+use runtime::transport::tapped::TappedPort;
 use runtime::transport::uds::{UdsControllerPort, UdsPlantPort};
 use runtime::transport::{ControllerPort, PlantPort, Tap};
 use runtime::wait::WaitStrategy;
@@ -78,7 +78,7 @@ fn controller(s: &Scenario) -> ControllerNode {
 
 /// The plant node in lockstep over `port`, watched.
 fn plant_over(s: &Scenario, port: impl PlantPort) -> Cycles {
-    let mut tapped = Tapped {
+    let mut tapped = TappedPort {
         port,
         tap: Cycles::default(),
     };
@@ -226,7 +226,7 @@ fn a_perturbed_controller_is_told_apart() {
     let reference = over_direct(&s);
     struct Off(ControllerNode);
     impl ControllerCycle for Off {
-        fn answer(&mut self, state: &State, at: u64) -> runtime::node::Answered {
+        fn answer(&mut self, state: &State, at: u64) -> runtime::node::ControllerReply {
             let mut a = self.0.answer(state, at);
             if state.seq == 1234 {
                 a.torque.u[0] += 1e-12;

@@ -8,7 +8,36 @@
 //! - `answers > seq`: an answer to a state the plant has not sent yet, which no
 //!   controller can have received: a contract violation, drained and counted apart.
 
-use crate::node::{Answer, Stale};
+use crate::clock::now_ns;
+use ipc_types::messages::Torque;
+
+/// A torque as the plant's port delivered it: the message and when the plant saw it
+/// (`CLOCK_MONOTONIC` ns, the clock of every stamp).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Answer {
+    pub torque: Torque,
+    pub seen_ns: u64,
+}
+
+/// Torques answering earlier cycles, drained and dropped while waiting for the current
+/// one: how many, and the newest (whose stamps explain the miss of its own cycle).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StaleTorques {
+    pub count: u32,
+    pub newest: Option<Answer>,
+}
+
+impl StaleTorques {
+    pub fn drop_one(&mut self, answer: Answer) {
+        self.count += 1;
+        if self
+            .newest
+            .is_none_or(|n| n.torque.answers <= answer.torque.answers)
+        {
+            self.newest = Some(answer);
+        }
+    }
+}
 
 /// How a received torque's `answers` relates to the cycle the plant waits for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,12 +71,12 @@ pub struct FutureAnswers {
 
 /// The torques drained while waiting for one cycle's answer that did not answer it.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Unmatched {
-    pub stale: Stale,
+pub struct UnmatchedTorques {
+    pub stale: StaleTorques,
     pub future: FutureAnswers,
 }
 
-impl Unmatched {
+impl UnmatchedTorques {
     /// Applies [`AnswerMatch`] to a torque received while waiting for cycle `seq`: the
     /// answer if it answers `seq`, otherwise counted here and `None`.
     pub fn sort(&mut self, seq: u64, answer: Answer) -> Option<Answer> {
@@ -66,10 +95,35 @@ impl Unmatched {
     }
 }
 
+/// One cycle's wait for its answer, as a transport's `wait_answer` is given it: the
+/// cycle, how long it may wait, and where the torques that do not answer it are
+/// counted. A transport hands every torque it receives to [`AnswerWait::offer`].
+#[derive(Debug)]
+pub struct AnswerWait<'a> {
+    pub seq: u64,
+    /// `CLOCK_MONOTONIC` ns until which the transport may wait.
+    pub until_ns: u64,
+    pub unmatched: &'a mut UnmatchedTorques,
+}
+
+impl AnswerWait<'_> {
+    /// Sorts `answer` by the rule: the answer to this cycle, or counted and `None`.
+    pub fn offer(&mut self, answer: Answer) -> Option<Answer> {
+        self.unmatched.sort(self.seq, answer)
+    }
+
+    /// [`AnswerWait::offer`] of a torque the transport received just now.
+    pub fn offer_received(&mut self, torque: Torque) -> Option<Answer> {
+        self.offer(Answer {
+            torque,
+            seen_ns: now_ns(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::messages::Torque;
 
     fn answer(answers: u64) -> Answer {
         Answer {
@@ -92,7 +146,7 @@ mod tests {
 
     #[test]
     fn unmatched_torques_are_counted_by_kind_and_the_answer_passes() {
-        let mut u = Unmatched::default();
+        let mut u = UnmatchedTorques::default();
         for answers in [3, 9, 1, 7] {
             assert_eq!(u.sort(5, answer(answers)), None, "answers {answers}");
         }

@@ -4,55 +4,15 @@
 //! hand-assembled argument strings anywhere. Also the processes' common exit path.
 
 use crate::delay::{DelaySpec, Nanos};
+use crate::deploy::Transport;
 use crate::margin::MarginMode;
+pub use crate::mode::Mode;
 use crate::realtime::RealtimeRequest;
 use crate::wait::WaitStrategy;
 use clap::{Args, Parser, ValueEnum};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// How the plant paces the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// Deterministic, as fast as the IPC allows: the plant waits for each torque.
-    Lockstep,
-    /// Paced by the clock at the scenario rate, with a deadline on every cycle.
-    Realtime,
-}
-
-impl Mode {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        }
-    }
-
-    /// How the monitoring streams behave in this mode.
-    pub fn delivery(self) -> crate::link::Delivery {
-        match self {
-            Mode::Lockstep => crate::link::Delivery::Lossless,
-            Mode::Realtime => crate::link::Delivery::DropWhenFull,
-        }
-    }
-
-    /// The hybrid wait's spin past the start of a wait: as configured in real time; in
-    /// lockstep at least [`LOCKSTEP_SPIN_NS`].
-    pub fn hybrid_spin_ns(self, configured_ns: u64) -> u64 {
-        match self {
-            Mode::Lockstep => configured_ns.max(LOCKSTEP_SPIN_NS),
-            Mode::Realtime => configured_ns,
-        }
-    }
-}
-
-/// In lockstep the answer is due at once, so a hybrid wait spins this long before it
-/// sleeps: long enough to ride out the monitor taking the waiter's core (it drains about
-/// a millisecond of cycles at a time; a sleep there costs a kernel wake-up, 20 us, per
-/// cycle that follows it), short enough that a slow or stalled peer lets it sleep.
-pub const LOCKSTEP_SPIN_NS: u64 = 2_000_000;
 
 /// Which run to join and how it is paced.
 #[derive(Debug, Clone, PartialEq, Args, Serialize)]
@@ -73,9 +33,13 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
 }
 
-/// Wait strategy and real-time knobs of a loop process.
+/// Transport, wait strategy and real-time knobs of a loop process.
 #[derive(Debug, Clone, PartialEq, Args, Serialize)]
 pub struct LoopArgs {
+    /// What carries the state and the torque: iceoryx2, uds (a Unix socket) or local
+    /// (the plant calls the controller in place; no controller process).
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    pub transport: Transport,
     /// How to wait for the next sample: event (sleep), spin (busy-poll) or hybrid.
     #[arg(long, default_value = "hybrid")]
     pub wait: WaitStrategy,
@@ -136,6 +100,9 @@ pub struct PlantArgs {
     /// model, e.g. `300us`; default: the whole period).
     #[arg(long)]
     pub latency: Option<Nanos>,
+    /// With `--transport local`: the controller the plant calls in place.
+    #[arg(long)]
+    pub controller: Option<String>,
 }
 
 /// What the controller does when the plant is gone (killed) or silent (stopped).
@@ -388,6 +355,7 @@ mod tests {
 
     fn looping() -> LoopArgs {
         LoopArgs {
+            transport: Transport::Uds,
             wait: WaitStrategy::Spin,
             margin: MarginMode::Fixed,
             cpu: Some(1),
@@ -408,6 +376,7 @@ mod tests {
             tick_spin_us: 7,
             torque_spin_us: 9,
             latency: Some(Nanos(300_000)),
+            controller: Some("pd".into()),
         };
         let argv = to_argv(&plant);
         assert_eq!(

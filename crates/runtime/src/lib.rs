@@ -2,6 +2,8 @@
 //!
 //! - [`node`]: what a node is to the runtime (the plant's cycle, the controller's answer);
 //!   [`answer_match`]: which received torque answers the cycle the plant waits for.
+//! - [`deploy`]: how a loop is laid out ([`deploy::LoopSpec`]: schedule, transport,
+//!   placement) and the one place that sets it up and runs it, for plant and controller.
 //! - [`schedule`]: who runs the loop and when: lockstep, clocked real time, and the
 //!   controller's serving loop; each written once, generic over the transport.
 //! - [`transport`]: how a cycle's messages travel: iceoryx2 (between processes or
@@ -16,6 +18,7 @@
 //! - [`timing`]: the cycle timing accounting (latency histogram, misses).
 //! - [`reports`]: the typed side files a process leaves in the run directory;
 //!   [`out_file`]: how every file of a run directory is created (never through a link).
+//! - [`mode`]: how a run is paced (lockstep, real time), for nodes and reports alike.
 //! - [`cli`], [`termination`]: the arguments the process binaries share, their exit path.
 //! - [`two_host`]: what the two hosts of a two-host run share (bridge command line, keys,
 //!   the bridge's report).
@@ -35,8 +38,10 @@ pub mod answer_match;
 pub mod cli;
 pub mod clock;
 pub mod delay;
+pub mod deploy;
 pub mod link;
 pub mod margin;
+pub mod mode;
 pub mod namespace;
 pub mod node;
 pub mod out_file;

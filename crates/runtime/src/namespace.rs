@@ -2,10 +2,10 @@
 //! (alive, or dead and leaving resources behind) and its files in `/dev/shm` and
 //! `/tmp/iceoryx2`. What lets a killed run be cleaned up without touching a live one.
 
-use crate::link::Ipc;
 use crate::run_files;
 use anyhow::{Result, anyhow, bail};
 use iceoryx2::node::NodeView;
+use iceoryx2::prelude::ipc::Service as Ipc;
 use iceoryx2::prelude::*;
 use ipc_types::services;
 use std::time::Duration;

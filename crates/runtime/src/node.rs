@@ -5,16 +5,8 @@
 //! `controller::ControllerNode`; a user's simulator or controller implements the same
 //! trait and runs under the same schedules, deadlines and faults.
 
-pub use crate::answer_match::Unmatched;
+pub use crate::answer_match::{Answer, AnswerWait, StaleTorques, UnmatchedTorques};
 use ipc_types::messages::{Event, State, Telemetry, Torque, Truth};
-
-/// A torque as the plant's port delivered it: the message and when the plant saw it
-/// (`CLOCK_MONOTONIC` ns, the clock of every stamp).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Answer {
-    pub torque: Torque,
-    pub seen_ns: u64,
-}
 
 /// Everything the schedule knows about cycle `k` when it hands it to the plant node.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,35 +22,15 @@ pub struct CycleInput {
     pub answer: Option<Answer>,
     /// Torques that did not answer `k` (earlier or future cycles), drained and dropped
     /// while waiting.
-    pub unmatched: Unmatched,
+    pub unmatched: UnmatchedTorques,
     /// The longest stall the plant noticed while waiting for the answer (ns; 0: none).
     pub plant_stall_ns: u64,
-}
-
-/// Torques answering earlier cycles, drained and dropped while waiting for the current
-/// one: how many, and the newest (whose stamps explain the miss of its own cycle).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Stale {
-    pub count: u32,
-    pub newest: Option<Answer>,
-}
-
-impl Stale {
-    pub fn drop_one(&mut self, answer: Answer) {
-        self.count += 1;
-        if self
-            .newest
-            .is_none_or(|n| n.torque.answers <= answer.torque.answers)
-        {
-            self.newest = Some(answer);
-        }
-    }
 }
 
 /// What closing a cycle produced: the ground truth and the events to publish, and
 /// whether the node stops the run (and why).
 #[derive(Debug)]
-pub struct Closed<'a> {
+pub struct CycleOutcome<'a> {
     pub truth: Truth,
     pub events: &'a [Event],
     pub stop: Option<&'static str>,
@@ -77,7 +49,7 @@ pub trait PlantCycle {
     fn deadline(&self, tick_ns: u64, sent_ns: u64) -> u64;
     /// Closes the cycle: judges the answer, decides (apply, hold, brake, re-arm),
     /// integrates the period and returns what to publish.
-    fn finish(&mut self, input: &CycleInput) -> Closed<'_>;
+    fn finish(&mut self, input: &CycleInput) -> CycleOutcome<'_>;
     /// A controller announced itself (hello) with this instance id.
     fn controller_announced(&mut self, controller_id: u64);
     /// The plant itself reached a tick more than a period late (it was stalled).
@@ -87,7 +59,7 @@ pub trait PlantCycle {
 /// A torque and the telemetry that explains it, answering one state. The port stamps
 /// both (`stamp_ns`) when it sends them.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Answered {
+pub struct ControllerReply {
     pub torque: Torque,
     pub telemetry: Telemetry,
 }
@@ -95,7 +67,7 @@ pub struct Answered {
 /// The controller's side of a control cycle: one answer per state.
 pub trait ControllerCycle {
     /// Answers `state`, which the port received at `received_ns`.
-    fn answer(&mut self, state: &State, received_ns: u64) -> Answered;
+    fn answer(&mut self, state: &State, received_ns: u64) -> ControllerReply;
     /// Computes what the next answer will need and changes nothing: called when a
     /// hybrid wait stops sleeping shortly before a state is due, it brings the answer's
     /// code and data back into the caches an idle millisecond evicted them from.

@@ -2,7 +2,7 @@
 //! reader (monitor, supervisor, bench) share these structs, so a field cannot be
 //! misspelled on one side.
 
-use crate::cli::Mode;
+use crate::mode::Mode;
 use crate::realtime::RealtimeReport;
 use crate::timing::TimingCounters;
 use anyhow::{Context, Result};

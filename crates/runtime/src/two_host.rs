@@ -210,7 +210,7 @@ mod tests {
             run: RunArgs {
                 scenario: "s.toml".into(),
                 run_id: "r".into(),
-                mode: crate::cli::Mode::Realtime,
+                mode: crate::mode::Mode::Realtime,
                 startup_timeout: 10.0,
                 out: Some("/tmp/o".into()),
             },

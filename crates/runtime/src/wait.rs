@@ -54,7 +54,7 @@ impl std::fmt::Display for WaitStrategy {
 }
 
 /// Outcome of a wait.
-pub enum Waited<R> {
+pub enum WaitOutcome<R> {
     Ready(R),
     /// The deadline passed first.
     TimedOut,
@@ -62,7 +62,7 @@ pub enum Waited<R> {
     Interrupted,
     /// The other side ended the stream (a socket at end of file); shared memory has no
     /// such end, its peers are watched through their nodes instead.
-    Closed,
+    PeerClosed,
 }
 
 /// A gap this long between two clock reads of a spin loop (a few tens of nanoseconds
@@ -206,7 +206,7 @@ where
         expected_ns: Option<u64>,
         deadline_ns: Option<u64>,
         poll: impl FnMut() -> Result<Option<R>>,
-    ) -> Result<Waited<R>> {
+    ) -> Result<WaitOutcome<R>> {
         self.wait_owing(None, None, expected_ns, deadline_ns, poll)
     }
 
@@ -220,11 +220,11 @@ where
         expected_ns: Option<u64>,
         deadline_ns: Option<u64>,
         poll: impl FnMut() -> Result<Option<R>>,
-    ) -> Result<Waited<R>> {
+    ) -> Result<WaitOutcome<R>> {
         let waited = self.wait_inner(&mut owed, warm, expected_ns, deadline_ns, poll);
         if let Some(owed) = owed {
             match &waited {
-                Ok(Waited::Ready(_)) => owed.forgive(),
+                Ok(WaitOutcome::Ready(_)) => owed.forgive(),
                 _ => owed.pay(),
             }
         }
@@ -238,9 +238,9 @@ where
         expected_ns: Option<u64>,
         deadline_ns: Option<u64>,
         mut poll: impl FnMut() -> Result<Option<R>>,
-    ) -> Result<Waited<R>> {
+    ) -> Result<WaitOutcome<R>> {
         if let Some(r) = poll()? {
-            return Ok(Waited::Ready(r));
+            return Ok(WaitOutcome::Ready(r));
         }
         // (when the sample is due, how much later than asked the sleep ended)
         let mut woke: Option<(u64, u64)> = None;
@@ -265,7 +265,7 @@ where
                     owed.pay();
                 }
                 if let Some(early) = self.sleep_on_event_until(planned, &mut poll)? {
-                    if let Waited::Ready(_) = early {
+                    if let WaitOutcome::Ready(_) = early {
                         // It came while we slept and woke us, about one event wake-up
                         // after it arrived; the sleep would have ended after its arrival,
                         // so what was needed is more than the margin used.
@@ -287,7 +287,7 @@ where
             }
         };
         let waited = self.spin_then_sleep(owed, spin_until, deadline_ns, &mut poll)?;
-        if let (Waited::Ready(_), Some((expected, overslept))) = (&waited, woke) {
+        if let (WaitOutcome::Ready(_), Some((expected, overslept))) = (&waited, woke) {
             // Awake since the sleep ended, the sample seen now: waking earlier than
             // `expected + overslept - now` before its due time would not have helped.
             let need = (expected + overslept).saturating_sub(now_ns());
@@ -302,7 +302,7 @@ where
         &self,
         wake_ns: u64,
         poll: &mut impl FnMut() -> Result<Option<R>>,
-    ) -> Result<Option<Waited<R>>> {
+    ) -> Result<Option<WaitOutcome<R>>> {
         loop {
             let now = now_ns();
             if now >= wake_ns {
@@ -312,10 +312,10 @@ where
             // catching up after a pause) wakes us instead of waiting out the sleep.
             self.sleep_on_event(wake_ns - now)?;
             if let Some(r) = poll()? {
-                return Ok(Some(Waited::Ready(r)));
+                return Ok(Some(WaitOutcome::Ready(r)));
             }
             if termination::requested() {
-                return Ok(Some(Waited::Interrupted));
+                return Ok(Some(WaitOutcome::Interrupted));
             }
         }
     }
@@ -328,12 +328,12 @@ where
         spin_until: u64,
         deadline_ns: Option<u64>,
         poll: &mut impl FnMut() -> Result<Option<R>>,
-    ) -> Result<Waited<R>> {
+    ) -> Result<WaitOutcome<R>> {
         let mut spins: u32 = 0;
         let mut last = now_ns();
         loop {
             if let Some(r) = poll()? {
-                return Ok(Waited::Ready(r));
+                return Ok(WaitOutcome::Ready(r));
             }
             let now = now_ns();
             // Noticing a pause costs one comparison: the clock is read anyway.
@@ -345,19 +345,19 @@ where
                 owed.pay_if_due(now);
             }
             if deadline_ns.is_some_and(|d| now >= d) {
-                return Ok(Waited::TimedOut);
+                return Ok(WaitOutcome::TimedOut);
             }
             if now < spin_until {
                 spins = spins.wrapping_add(1);
                 // Checking the flag is a load; doing it every 1024 spins keeps it off the path.
                 if spins.is_multiple_of(1024) && termination::requested() {
-                    return Ok(Waited::Interrupted);
+                    return Ok(WaitOutcome::Interrupted);
                 }
                 std::hint::spin_loop();
                 continue;
             }
             if termination::requested() {
-                return Ok(Waited::Interrupted);
+                return Ok(WaitOutcome::Interrupted);
             }
             if let Some(owed) = owed.as_deref_mut() {
                 owed.pay();
@@ -453,7 +453,7 @@ mod tests {
             expected_ns: Option<u64>,
             for_ns: u64,
             poll: impl FnMut() -> Result<Option<()>>,
-        ) -> Result<Waited<()>> {
+        ) -> Result<WaitOutcome<()>> {
             self.waiter.wait_owing(
                 Some(&mut self.owed),
                 None,
@@ -470,7 +470,7 @@ mod tests {
         s.owed.owe();
         assert!(matches!(
             s.wait(None, 1_000_000_000, || Ok(Some(())))?,
-            Waited::Ready(())
+            WaitOutcome::Ready(())
         ));
         assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (0, 0, 1));
         Ok(())
@@ -485,7 +485,7 @@ mod tests {
         let waited = s.wait(None, 1_000_000_000, || {
             Ok((now_ns() >= reply_at).then_some(()))
         })?;
-        assert!(matches!(waited, Waited::Ready(())));
+        assert!(matches!(waited, WaitOutcome::Ready(())));
         assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (1, 1, 0));
         Ok(())
     }
@@ -497,7 +497,7 @@ mod tests {
         // The wait gives up after 1 us, well before the wake-up is due.
         assert!(matches!(
             s.wait(None, 1_000, || Ok(None))?,
-            Waited::TimedOut
+            WaitOutcome::TimedOut
         ));
         assert_eq!((s.peer_woken(), s.owed.sent), (1, 1));
         Ok(())
@@ -514,7 +514,7 @@ mod tests {
             Ok((now_ns() >= expected).then_some(()))
         })?;
         // The reply came, yet the wake-up was paid: before the sleep, not forgiven after.
-        assert!(matches!(waited, Waited::Ready(())));
+        assert!(matches!(waited, WaitOutcome::Ready(())));
         assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (1, 1, 0));
         Ok(())
     }
@@ -541,7 +541,7 @@ mod tests {
             Some(due + 100_000_000),
             || Ok((now_ns() >= due + 1_000_000).then_some(())),
         )?;
-        assert!(matches!(waited, Waited::Ready(())));
+        assert!(matches!(waited, WaitOutcome::Ready(())));
         assert_eq!(warmed.get(), 1, "one warm-up after the sleep");
         // The sample already waiting: no sleep, no warm-up.
         let mut warm = || warmed.set(warmed.get() + 1);
@@ -563,7 +563,7 @@ mod tests {
         assert_eq!(s.peer_woken(), 1, "notified before any wait");
         assert!(matches!(
             s.wait(None, 1_000_000_000, || Ok(Some(())))?,
-            Waited::Ready(())
+            WaitOutcome::Ready(())
         ));
         assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (0, 1, 0));
         Ok(())

@@ -1,16 +1,17 @@
 //! `plant`: the simulated robot as a process. It owns the clock of the run: the plant
-//! node under the lockstep or the clocked schedule, over iceoryx2.
+//! node under the lockstep or the clocked schedule, its state and torque over the run's
+//! transport (iceoryx2, a Unix socket, or the controller called in place).
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ipc_types::messages::Process;
+use controller::{Controller, ControllerNode};
 use plant::PlantNode;
-use runtime::cli::{ExitWith, Mode, PlantArgs, run_main};
-use runtime::clock::{now_ns, process_cpu_ns};
-use runtime::link::Link;
-use runtime::namespace::PeerState;
-use runtime::schedule::{Clocked, Lockstep, Schedule};
-use runtime::transport::iceoryx::{self, IoxPlantPort, WaitConfig};
+use runtime::cli::{ExitWith, PlantArgs, run_main};
+use runtime::clock::now_ns;
+use runtime::deploy::{LoopSpec, PlantSetup, ScheduleTiming, Transport, run_plant};
+use runtime::mode::Mode;
+use runtime::schedule::Clocked;
+use runtime::transport::iceoryx::WaitConfig;
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -24,59 +25,68 @@ fn run(args: PlantArgs) -> Result<()> {
     if let Some(dir) = &args.run.out {
         check_writable(dir)?;
     }
-    let realtime = runtime::realtime::apply(&args.looping.realtime_request(), "plant");
-    let link = Link::open(&args.run.run_id, Process::Plant, args.run.mode.delivery())?;
-    if let PeerState::Alive(pid) = link.peer(Process::Plant)? {
-        bail!(
-            "run `{}` already has a live plant (pid {pid}); refusing to join it",
-            args.run.run_id
-        );
-    }
-    let wait = WaitConfig {
-        strategy: args.looping.wait,
-        spin_ns: args.run.mode.hybrid_spin_ns(args.torque_spin_us * 1000),
-        wake_early_ns: 0,
-        margin: args.looping.margin,
-    };
-    let mut port = IoxPlantPort::open(&link, wait)?;
-    let monitors = usize::from(args.expect_monitor);
-    port.handshake(
-        &link,
-        monitors,
-        Duration::from_secs_f64(args.run.startup_timeout),
-    )?;
-
     if args.latency.is_some() && args.run.mode != Mode::Lockstep {
         bail!("--latency is a lockstep latency model; in real time the latency is measured");
     }
+    let spec = LoopSpec::of_run(args.run.mode, args.looping.transport);
+    // Over `local` the plant calls the controller in place, in its own thread.
+    let in_place = match (spec.transport, &args.controller) {
+        (Transport::Local, Some(name)) => {
+            let instance_id = runtime::link::instance_id();
+            let control = Controller::from_scenario(&scenario, name)?;
+            for warning in controller::warnings(&scenario, name) {
+                runtime::say!("plant: {warning}");
+            }
+            Some((ControllerNode::new(control, instance_id), instance_id))
+        }
+        (Transport::Local, None) => {
+            bail!("--transport local needs --controller (the controller the plant calls in place)")
+        }
+        (_, Some(_)) => bail!(
+            "--controller is for --transport local; otherwise the controller is a process of its own"
+        ),
+        (_, None) => None,
+    };
+    let setup = PlantSetup {
+        spec,
+        run_id: args.run.run_id.clone(),
+        realtime: args.looping.realtime_request(),
+        wait: WaitConfig {
+            strategy: args.looping.wait,
+            spin_ns: args.run.mode.hybrid_spin_ns(args.torque_spin_us * 1000),
+            wake_early_ns: 0,
+            margin: args.looping.margin,
+        },
+        expect_monitor: args.expect_monitor,
+        startup_timeout: Duration::from_secs_f64(args.run.startup_timeout),
+        timing: ScheduleTiming {
+            lockstep_timeout: Duration::from_secs_f64(args.lockstep_timeout),
+            clocked: Clocked {
+                tick_spin_ns: args.tick_spin_us * 1000,
+                margin: args.looping.margin,
+                ..Clocked::default()
+            },
+        },
+    };
     let mut node = PlantNode::from_scenario(&scenario)
         .with_lockstep_latency(args.latency.unwrap_or_default().0);
-    let cpu0 = process_cpu_ns();
-    let end = match args.run.mode {
-        Mode::Lockstep => Lockstep {
-            timeout: Duration::from_secs_f64(args.lockstep_timeout),
-        }
-        .run(&mut node, &mut port)?,
-        Mode::Realtime => Clocked {
-            tick_spin_ns: args.tick_spin_us * 1000,
-            margin: args.looping.margin,
-            ..Clocked::default()
-        }
-        .run(&mut node, &mut port)?,
-    };
-    let wall_ns = now_ns().saturating_sub(end.started_ns).max(1);
-    // The report is on disk before the run's end is announced, so the monitor can merge it.
-    if let Some(dir) = &args.run.out {
-        let cpu_share = (process_cpu_ns() - cpu0) as f64 / wall_ns as f64;
-        let mut report = node.report(args.run.mode, realtime, cpu_share, wall_ns as f64 * 1e-9);
-        report.wake_ups = port.wake_ups();
-        report.write(dir)?;
-    }
-    let mut peers = vec![Process::Controller];
-    if args.expect_monitor {
-        peers.push(Process::Monitor);
-    }
-    port.finish(end.cycles_run, &peers, |p| iceoryx::alive(&link, p))?;
+    let run = run_plant(&setup, &mut node, in_place, |node, run| {
+        // The report is on disk before the run's end is announced, so the monitor can merge it.
+        let Some(dir) = &args.run.out else {
+            return Ok(());
+        };
+        let wall_ns = now_ns().saturating_sub(run.end.started_ns).max(1);
+        let cpu_share = run.cpu_ns as f64 / wall_ns as f64;
+        let mut report = node.report(
+            args.run.mode,
+            run.realtime.clone(),
+            cpu_share,
+            wall_ns as f64 * 1e-9,
+        );
+        report.wake_ups = run.wake_ups;
+        report.write(dir)
+    })?;
+    let end = run.end;
     if end.interrupted {
         bail!("interrupted at cycle {}", end.cycles_run);
     }

@@ -14,7 +14,7 @@ use ipc_types::messages::{AnnounceKind, Process, State, Telemetry, Torque};
 use plant::Plant;
 use runtime::cli::{ControllerArgs, run_main};
 use runtime::link::{self, Link};
-use runtime::node::{Answered, ControllerCycle};
+use runtime::node::{ControllerCycle, ControllerReply};
 use runtime::schedule::serve::{Serve, Supervision};
 use runtime::transport::iceoryx::IoxControllerPort;
 use std::process::ExitCode;
@@ -74,7 +74,7 @@ struct Liar {
 }
 
 impl ControllerCycle for Liar {
-    fn answer(&mut self, state: &State, received_ns: u64) -> Answered {
+    fn answer(&mut self, state: &State, received_ns: u64) -> ControllerReply {
         let dof = self.plant.dof();
         let mut u = [0.0; MAX_DOF];
         u[..dof].fill(ABSURD_TORQUE);
@@ -87,7 +87,7 @@ impl ControllerCycle for Liar {
             // Its dtilde = qdd_true - nominal_acc - dhat is then zero.
             nominal_acc[j] = qdd[j] - CLAIMED_DHAT;
         }
-        let answered = Answered {
+        let answered = ControllerReply {
             torque: Torque {
                 answers: state.seq,
                 stamp_ns: 0,

@@ -63,6 +63,11 @@ pub struct RunCommand {
     /// plant's host of a two-host run also partition@T:DUR, netdelay@T:DUR:DELAY, netloss@T:DUR:PCT.
     #[arg(long = "fault")]
     pub faults: Vec<String>,
+    /// What carries state and torque between plant and controller: iceoryx2 (shared
+    /// memory), uds (a Unix socket between the two processes) or local (the plant calls
+    /// the controller in place, one process). Monitoring streams stay on iceoryx2.
+    #[arg(long, default_value = "iceoryx2")]
+    pub transport: String,
     /// Wait strategy of plant and controller: hybrid, event or spin.
     #[arg(long, default_value = "hybrid")]
     pub wait: String,
@@ -160,6 +165,13 @@ impl RunCommand {
             hold_misses: self.hold_misses,
         };
         e.out = self.out.clone();
+        e.transport = <runtime::deploy::Transport as ValueEnum>::from_str(&self.transport, false)
+            .map_err(|_| {
+            anyhow::anyhow!(
+                "--transport {}: must be iceoryx2, uds or local",
+                self.transport
+            )
+        })?;
         e.overwrite = self.overwrite;
         e.run_id = self.run_id.clone();
         e.faults = self

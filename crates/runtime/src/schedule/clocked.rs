@@ -6,10 +6,10 @@
 use super::{RunEnd, Schedule, publish_closed};
 use crate::clock::{now_ns, sleep_then_spin_until_ns};
 use crate::margin::{MarginMode, WakeMargin};
-use crate::node::{CycleInput, PlantCycle, Unmatched};
+use crate::node::{AnswerWait, CycleInput, PlantCycle, UnmatchedTorques};
 use crate::termination;
 use crate::transport::PlantPort;
-use crate::wait::Waited;
+use crate::wait::WaitOutcome;
 use anyhow::Result;
 
 /// The longest wait past a deadline for a torque sent by it (the return hop).
@@ -71,14 +71,18 @@ impl Schedule for Clocked {
             let sent_ns = now_ns();
             port.send_state(node.state(k, sent_ns))?;
             let deadline_ns = node.deadline(tick_ns, sent_ns);
-            let mut unmatched = Unmatched::default();
+            let mut unmatched = UnmatchedTorques::default();
             // A torque sent by the deadline is on time however late it is seen: wait a
             // little past the deadline for the hop back, and let the node judge the stamp.
             let until_ns = deadline_ns + grace_ns;
-            let answer = match port.wait_answer(k, until_ns, &mut unmatched)? {
-                Waited::Ready(answer) => Some(answer),
-                Waited::TimedOut | Waited::Closed => None,
-                Waited::Interrupted => {
+            let answer = match port.wait_answer(AnswerWait {
+                seq: k,
+                until_ns,
+                unmatched: &mut unmatched,
+            })? {
+                WaitOutcome::Ready(answer) => Some(answer),
+                WaitOutcome::TimedOut | WaitOutcome::PeerClosed => None,
+                WaitOutcome::Interrupted => {
                     end.interrupted = true;
                     break;
                 }

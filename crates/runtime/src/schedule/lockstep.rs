@@ -5,10 +5,10 @@
 
 use super::{RunEnd, Schedule, publish_closed};
 use crate::clock::now_ns;
-use crate::node::{CycleInput, PlantCycle, Unmatched};
+use crate::node::{AnswerWait, CycleInput, PlantCycle, UnmatchedTorques};
 use crate::termination;
 use crate::transport::PlantPort;
-use crate::wait::Waited;
+use crate::wait::WaitOutcome;
 use anyhow::{Result, bail};
 use std::time::Duration;
 
@@ -22,7 +22,7 @@ impl Lockstep {
     /// Why no torque answered cycle `k` within the timeout: a controller answering
     /// cycles the plant has not sent breaks the contract, one that sent nothing is
     /// stalled or gone.
-    fn no_answer(&self, k: u64, unmatched: &Unmatched) -> String {
+    fn no_answer(&self, k: u64, unmatched: &UnmatchedTorques) -> String {
         let within = format!(
             "no torque for cycle {k} within {:.1} s",
             self.timeout.as_secs_f64()
@@ -59,13 +59,17 @@ impl Schedule for Lockstep {
             }
             let sent_ns = now_ns();
             port.send_state(node.state(k, sent_ns))?;
-            let mut unmatched = Unmatched::default();
+            let mut unmatched = UnmatchedTorques::default();
             let until_ns = sent_ns.saturating_add(timeout_ns);
-            let answer = match port.wait_answer(k, until_ns, &mut unmatched)? {
-                Waited::Ready(answer) => answer,
-                Waited::TimedOut => bail!("{}", self.no_answer(k, &unmatched)),
-                Waited::Closed => bail!("the controller left at cycle {k}"),
-                Waited::Interrupted => {
+            let answer = match port.wait_answer(AnswerWait {
+                seq: k,
+                until_ns,
+                unmatched: &mut unmatched,
+            })? {
+                WaitOutcome::Ready(answer) => answer,
+                WaitOutcome::TimedOut => bail!("{}", self.no_answer(k, &unmatched)),
+                WaitOutcome::PeerClosed => bail!("the controller left at cycle {k}"),
+                WaitOutcome::Interrupted => {
                     end.interrupted = true;
                     break;
                 }
@@ -91,7 +95,7 @@ impl Schedule for Lockstep {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node::{Answered, Closed, ControllerCycle};
+    use crate::node::{ControllerCycle, ControllerReply, CycleOutcome};
     use crate::transport::direct::Direct;
     use ipc_types::messages::{State, Telemetry, Torque, Truth};
 
@@ -119,10 +123,10 @@ mod tests {
         fn deadline(&self, tick_ns: u64, _sent_ns: u64) -> u64 {
             tick_ns
         }
-        fn finish(&mut self, input: &CycleInput) -> Closed<'_> {
+        fn finish(&mut self, input: &CycleInput) -> CycleOutcome<'_> {
             self.closed += 1;
             self.future_seen += input.unmatched.future.count;
-            Closed {
+            CycleOutcome {
                 truth: Truth::default(),
                 events: &[],
                 stop: None,
@@ -138,8 +142,8 @@ mod tests {
     }
 
     impl ControllerCycle for AnsweringAhead {
-        fn answer(&mut self, state: &State, received_ns: u64) -> Answered {
-            Answered {
+        fn answer(&mut self, state: &State, received_ns: u64) -> ControllerReply {
+            ControllerReply {
                 torque: Torque {
                     answers: state.seq + self.ahead,
                     received_ns,

@@ -14,7 +14,7 @@ pub mod serve;
 pub use clocked::Clocked;
 pub use lockstep::Lockstep;
 
-use crate::node::{Closed, PlantCycle};
+use crate::node::{CycleOutcome, PlantCycle};
 use crate::transport::PlantPort;
 use anyhow::Result;
 
@@ -36,7 +36,7 @@ pub struct RunEnd {
 /// stopped the run there.
 fn publish_closed(
     port: &mut impl PlantPort,
-    closed: &Closed<'_>,
+    closed: &CycleOutcome<'_>,
     k: u64,
     end: &mut RunEnd,
 ) -> Result<bool> {

@@ -6,7 +6,7 @@
 use crate::clock::now_ns;
 use crate::node::ControllerCycle;
 use crate::transport::ControllerPort;
-use crate::wait::Waited;
+use crate::wait::WaitOutcome;
 use anyhow::Result;
 use ipc_types::messages::State;
 
@@ -40,7 +40,7 @@ pub enum ServeEnd {
     /// The supervision ended it, for this reason.
     Stopped(String),
     /// The plant closed the stream.
-    Closed,
+    PeerClosed,
     /// SIGINT/SIGTERM.
     Interrupted,
 }
@@ -60,7 +60,7 @@ impl Serve {
             port.prepare()?;
             let until_ns = now_ns() + self.check_every_ns;
             match port.wait_state_warming(expected_ns, until_ns, &mut || controller.warm())? {
-                Waited::Ready((state, received_ns)) => {
+                WaitOutcome::Ready((state, received_ns)) => {
                     let mut answer = controller.answer(&state, received_ns);
                     supervision.before_send();
                     port.send_answer(&mut answer)?;
@@ -68,13 +68,13 @@ impl Serve {
                     answered += 1;
                     expected_ns = self.period_ns.map(|p| state.stamp_ns + p);
                 }
-                Waited::TimedOut => {
+                WaitOutcome::TimedOut => {
                     if let Some(reason) = supervision.idle(port)? {
                         return Ok((ServeEnd::Stopped(reason), answered));
                     }
                 }
-                Waited::Closed => return Ok((ServeEnd::Closed, answered)),
-                Waited::Interrupted => return Ok((ServeEnd::Interrupted, answered)),
+                WaitOutcome::PeerClosed => return Ok((ServeEnd::PeerClosed, answered)),
+                WaitOutcome::Interrupted => return Ok((ServeEnd::Interrupted, answered)),
             }
         }
     }

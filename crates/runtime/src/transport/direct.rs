@@ -7,8 +7,8 @@
 //! same nodes, the same schedule, the same recorder.
 
 use super::{PlantPort, Tap, stamp};
-use crate::node::{Answer, ControllerCycle, Unmatched};
-use crate::wait::Waited;
+use crate::node::{Answer, AnswerWait, ControllerCycle};
+use crate::wait::WaitOutcome;
 use anyhow::Result;
 use ipc_types::messages::{Event, State, Truth};
 
@@ -42,18 +42,13 @@ impl<C: ControllerCycle, T: Tap> PlantPort for Direct<C, T> {
         Ok(())
     }
 
-    fn wait_answer(
-        &mut self,
-        seq: u64,
-        _until_ns: u64,
-        unmatched: &mut Unmatched,
-    ) -> Result<Waited<Answer>> {
+    fn wait_answer(&mut self, mut wait: AnswerWait<'_>) -> Result<WaitOutcome<Answer>> {
         Ok(match self.pending.take() {
-            Some(answer) => match unmatched.sort(seq, answer) {
-                Some(answer) => Waited::Ready(answer),
-                None => Waited::TimedOut,
+            Some(answer) => match wait.offer(answer) {
+                Some(answer) => WaitOutcome::Ready(answer),
+                None => WaitOutcome::TimedOut,
             },
-            None => Waited::TimedOut,
+            None => WaitOutcome::TimedOut,
         })
     }
 

@@ -17,8 +17,8 @@ pub mod monitoring;
 pub mod tapped;
 pub mod uds;
 
-use crate::node::{Answer, Answered, Unmatched};
-use crate::wait::Waited;
+use crate::node::{Answer, AnswerWait, ControllerReply};
+use crate::wait::WaitOutcome;
 use anyhow::Result;
 use ipc_types::messages::{Event, State, Telemetry, Torque, Truth};
 
@@ -31,16 +31,11 @@ pub trait PlantPort {
     }
     /// Publishes state `k` and wakes whoever waits for it.
     fn send_state(&mut self, state: State) -> Result<()>;
-    /// Waits until `until_ns` for the torque answering `seq`. Every torque received is
-    /// sorted by [`Unmatched::sort`] (the one matching rule): those answering another
-    /// cycle are drained and counted in `unmatched`. A transport that carries nothing
-    /// else may return `Closed` when the peer has gone.
-    fn wait_answer(
-        &mut self,
-        seq: u64,
-        until_ns: u64,
-        unmatched: &mut Unmatched,
-    ) -> Result<Waited<Answer>>;
+    /// Waits until `wait.until_ns` for the torque answering `wait.seq`. Every torque
+    /// received goes through [`AnswerWait::offer`] (the one matching rule): those
+    /// answering another cycle are drained and counted. A transport that carries
+    /// nothing else may return `Closed` when the peer has gone.
+    fn wait_answer(&mut self, wait: AnswerWait<'_>) -> Result<WaitOutcome<Answer>>;
     /// The longest stall this end noticed (its clock jumping while it spun) since the
     /// last call; 0 if none, or if it cannot tell.
     fn take_stall_ns(&mut self) -> u64 {
@@ -72,7 +67,7 @@ pub trait ControllerPort {
         &mut self,
         expected_ns: Option<u64>,
         until_ns: u64,
-    ) -> Result<Waited<(State, u64)>>;
+    ) -> Result<WaitOutcome<(State, u64)>>;
     /// [`ControllerPort::wait_state`], calling `warm` once if the wait stops sleeping
     /// before the state is due (see [`crate::node::ControllerCycle::warm`]).
     fn wait_state_warming(
@@ -80,11 +75,11 @@ pub trait ControllerPort {
         expected_ns: Option<u64>,
         until_ns: u64,
         _warm: &mut dyn FnMut(),
-    ) -> Result<Waited<(State, u64)>> {
+    ) -> Result<WaitOutcome<(State, u64)>> {
         self.wait_state(expected_ns, until_ns)
     }
     /// Stamps and sends an answer (the torque first: it is on the critical path).
-    fn send_answer(&mut self, answered: &mut Answered) -> Result<()>;
+    fn send_answer(&mut self, answered: &mut ControllerReply) -> Result<()>;
 }
 
 /// A watcher of a run's messages (the monitor), fed by a transport or a recorder.
@@ -101,7 +96,7 @@ impl Tap for () {}
 
 /// Sets the send stamp of an answer: the torque's and its telemetry's are the same instant.
 #[inline]
-pub fn stamp(answered: &mut Answered, now_ns: u64) {
+pub fn stamp(answered: &mut ControllerReply, now_ns: u64) {
     answered.torque.stamp_ns = now_ns;
     answered.telemetry.stamp_ns = now_ns;
 }

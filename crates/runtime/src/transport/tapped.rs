@@ -3,17 +3,17 @@
 //! carry the monitoring streams (the socket), and how tests compare transports.
 
 use super::{PlantPort, Tap};
-use crate::node::{Answer, Unmatched};
-use crate::wait::Waited;
+use crate::node::{Answer, AnswerWait};
+use crate::wait::WaitOutcome;
 use anyhow::Result;
 use ipc_types::messages::{Event, State, Truth};
 
-pub struct Tapped<P, T> {
+pub struct TappedPort<P, T> {
     pub port: P,
     pub tap: T,
 }
 
-impl<P: PlantPort, T: Tap> PlantPort for Tapped<P, T> {
+impl<P: PlantPort, T: Tap> PlantPort for TappedPort<P, T> {
     fn prepare(&mut self) -> Result<()> {
         self.port.prepare()
     }
@@ -23,14 +23,9 @@ impl<P: PlantPort, T: Tap> PlantPort for Tapped<P, T> {
         self.port.send_state(state)
     }
 
-    fn wait_answer(
-        &mut self,
-        seq: u64,
-        until_ns: u64,
-        unmatched: &mut Unmatched,
-    ) -> Result<Waited<Answer>> {
-        let waited = self.port.wait_answer(seq, until_ns, unmatched)?;
-        if let Waited::Ready(answer) = &waited {
+    fn wait_answer(&mut self, wait: AnswerWait<'_>) -> Result<WaitOutcome<Answer>> {
+        let waited = self.port.wait_answer(wait)?;
+        if let WaitOutcome::Ready(answer) = &waited {
             self.tap.torque(&answer.torque);
         }
         Ok(waited)

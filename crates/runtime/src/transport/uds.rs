@@ -5,8 +5,8 @@
 
 use super::{ControllerPort, PlantPort, stamp};
 use crate::clock::now_ns;
-use crate::node::{Answer, Answered, Unmatched};
-use crate::wait::Waited;
+use crate::node::{Answer, AnswerWait, ControllerReply};
+use crate::wait::WaitOutcome;
 use anyhow::{Context, Result, bail};
 use ipc_types::MAX_DOF;
 use ipc_types::messages::{Event, State, Torque, Truth};
@@ -92,31 +92,24 @@ impl PlantPort for UdsPlantPort {
         write_frame(&mut self.stream, &state).context("the controller is gone")
     }
 
-    fn wait_answer(
-        &mut self,
-        seq: u64,
-        until_ns: u64,
-        unmatched: &mut Unmatched,
-    ) -> Result<Waited<Answer>> {
+    fn wait_answer(&mut self, mut wait: AnswerWait<'_>) -> Result<WaitOutcome<Answer>> {
         let fd = self.stream.as_raw_fd();
-        while readable_before(fd, until_ns)? {
+        while readable_before(fd, wait.until_ns)? {
             let torque: Torque = match read_frame(&mut self.stream) {
                 Ok(torque) => torque,
-                Err(e) if e.kind() == ErrorKind::UnexpectedEof => return Ok(Waited::Closed),
+                Err(e) if e.kind() == ErrorKind::UnexpectedEof => {
+                    return Ok(WaitOutcome::PeerClosed);
+                }
                 Err(e) => return Err(e).context("reading a torque"),
             };
-            let answer = Answer {
-                torque,
-                seen_ns: now_ns(),
-            };
-            if let Some(answer) = unmatched.sort(seq, answer) {
-                return Ok(Waited::Ready(answer));
+            if let Some(answer) = wait.offer_received(torque) {
+                return Ok(WaitOutcome::Ready(answer));
             }
         }
         if crate::termination::requested() {
-            return Ok(Waited::Interrupted);
+            return Ok(WaitOutcome::Interrupted);
         }
-        Ok(Waited::TimedOut)
+        Ok(WaitOutcome::TimedOut)
     }
 
     fn send_truth(&mut self, _truth: &Truth) -> Result<()> {
@@ -138,22 +131,22 @@ impl ControllerPort for UdsControllerPort {
         &mut self,
         _expected_ns: Option<u64>,
         until_ns: u64,
-    ) -> Result<Waited<(State, u64)>> {
+    ) -> Result<WaitOutcome<(State, u64)>> {
         if !readable_before(self.stream.as_raw_fd(), until_ns)? {
             return Ok(if crate::termination::requested() {
-                Waited::Interrupted
+                WaitOutcome::Interrupted
             } else {
-                Waited::TimedOut
+                WaitOutcome::TimedOut
             });
         }
         match read_frame::<State>(&mut self.stream) {
-            Ok(state) => Ok(Waited::Ready((state, now_ns()))),
-            Err(e) if e.kind() == ErrorKind::UnexpectedEof => Ok(Waited::Closed),
+            Ok(state) => Ok(WaitOutcome::Ready((state, now_ns()))),
+            Err(e) if e.kind() == ErrorKind::UnexpectedEof => Ok(WaitOutcome::PeerClosed),
             Err(e) => Err(e).context("reading a state"),
         }
     }
 
-    fn send_answer(&mut self, answered: &mut Answered) -> Result<()> {
+    fn send_answer(&mut self, answered: &mut ControllerReply) -> Result<()> {
         stamp(answered, now_ns());
         write_frame(&mut self.stream, &answered.torque).context("the plant is gone")
     }
