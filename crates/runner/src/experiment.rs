@@ -17,6 +17,7 @@ use crate::supervisor;
 use anyhow::{Context, Result};
 use runtime::cli::Mode;
 use runtime::delay::{DelaySpec, Nanos};
+use runtime::deploy::Transport;
 use runtime::margin::MarginMode;
 use runtime::reports::{PlantTiming, SafeStop};
 use runtime::two_host::Role;
@@ -120,6 +121,8 @@ pub struct Experiment {
     pub two_host: Option<TwoHostSpec>,
     /// Faults of the network between the hosts (`partition@`, `netdelay@`, `netloss@`).
     pub net_faults: Vec<NetFault>,
+    /// What carries state and torque between plant and controller (`--transport`).
+    pub transport: Transport,
 }
 
 /// `--role plant --listen tcp/ADDR:PORT` or `--role controller --connect tcp/ADDR:PORT`.
@@ -164,6 +167,7 @@ impl Experiment {
             startup_timeout: Duration::from_secs(15),
             two_host: None,
             net_faults: Vec::new(),
+            transport: Transport::Iceoryx2,
         }
     }
 

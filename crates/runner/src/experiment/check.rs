@@ -33,6 +33,7 @@ impl Experiment {
                 .map_err(anyhow::Error::msg)?;
         }
         crate::two_host::check_spec(self)?;
+        crate::transport_check::check(self)?;
         if self.lockstep_latency.is_some() && self.mode == RunMode::Realtime {
             bail!(
                 "--latency is the lockstep latency model; in real time the latency is measured \

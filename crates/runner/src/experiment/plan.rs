@@ -6,6 +6,7 @@ use crate::external;
 use crate::supervisor::{ControllerPlan, Plan};
 use anyhow::{Context, Result};
 use runtime::cli::{ControllerArgs, LoopArgs, Mode, MonitorArgs, OnPlantLoss, PlantArgs, RunArgs};
+use runtime::deploy::Transport;
 use runtime::two_host::Role;
 use runtime::wait::WaitStrategy;
 use scenario::Scenario;
@@ -44,6 +45,7 @@ impl Experiment {
             runtime::say!("hil: warning: --wait spin: {note}");
         }
         let looping = |cpu: Option<usize>, default_cpu: usize, fifo: Option<i32>| LoopArgs {
+            transport: self.transport,
             wait: k.wait,
             margin: k.margin,
             cpu: cpu.or(pin.then_some(default_cpu)),
@@ -71,6 +73,9 @@ impl Experiment {
         };
         let env = || external::environment(&controller, &bin_dir.join("hil"));
         let controller = match &self.source {
+            ControllerSource::Builtin if self.transport == Transport::Local => {
+                ControllerPlan::InPlant
+            }
             ControllerSource::Builtin => ControllerPlan::Builtin(controller),
             ControllerSource::Command(command) => ControllerPlan::Command {
                 argv: external::split_command(command).map_err(anyhow::Error::msg)?,
@@ -94,6 +99,7 @@ impl Experiment {
                 tick_spin_us: 60,
                 torque_spin_us: 50,
                 latency: self.lockstep_latency,
+                controller: (self.transport == Transport::Local).then(|| self.controller.clone()),
             },
             controller,
             monitor: monitor.then(|| MonitorArgs {
