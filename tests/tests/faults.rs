@@ -481,9 +481,29 @@ fn all_gone(id: &str, within: Duration) {
     );
 }
 
-/// The pid of `hil` itself in the run's process group.
-fn supervisor_pid(run: &Spawned) -> i32 {
-    run.child.id() as i32
+/// SIGKILLs `hil` itself, not its process group, and waits until every process of
+/// the run is gone.
+fn kill_supervisor_alone(run: &Spawned, id: &str) {
+    // SAFETY: kill(2) on the supervisor's pid alone.
+    unsafe { libc::kill(run.child.id() as i32, libc::SIGKILL) };
+    all_gone(id, Duration::from_secs(15));
+}
+
+/// Every child left through its normal exit path: no process's log has a panic (on a
+/// closed pipe, say).
+fn assert_no_log_panicked(dir: &Path) {
+    for log in ["plant.log", "controller.log", "monitor.log"] {
+        let text = std::fs::read_to_string(dir.join(log)).unwrap_or_default();
+        assert!(!text.contains("panicked"), "{log}: {text}");
+    }
+}
+
+/// Drops the run, removes what it left with `hil clean`, and checks that nothing is.
+fn clean_after(run: Spawned, id: &str) {
+    drop(run);
+    let cleaned = hil(&["clean", "--prefix", id], LONG);
+    assert_success(&cleaned, "hil clean");
+    assert_nothing_left(id);
 }
 
 #[test]
@@ -494,9 +514,7 @@ fn children_of_a_sigkilled_supervisor_end_cleanly_and_write_what_they_have() {
     let run = spawn_run(&id, dir.path(), "20");
     wait_for_plant(&id);
     std::thread::sleep(Duration::from_millis(1500));
-    // SAFETY: kill(2) on the supervisor alone, not its group.
-    unsafe { libc::kill(supervisor_pid(&run), libc::SIGKILL) };
-    all_gone(&id, Duration::from_secs(15));
+    kill_supervisor_alone(&run, &id);
     // Every child left through its normal exit path: the plant's report and the
     // monitor's summary are there, and nobody panicked on a closed pipe.
     let plant = read_json(&dir.path().join("plant_timing.json"));
@@ -510,14 +528,8 @@ fn children_of_a_sigkilled_supervisor_end_cleanly_and_write_what_they_have() {
         summary["recording"]["samples"], cycles,
         "every cycle recorded"
     );
-    for log in ["plant.log", "controller.log", "monitor.log"] {
-        let text = std::fs::read_to_string(dir.path().join(log)).unwrap_or_default();
-        assert!(!text.contains("panicked"), "{log}: {text}");
-    }
-    drop(run);
-    let cleaned = hil(&["clean", "--prefix", &id], LONG);
-    assert_success(&cleaned, "hil clean");
-    assert_nothing_left(&id);
+    assert_no_log_panicked(dir.path());
+    clean_after(run, &id);
 }
 
 #[test]
@@ -529,12 +541,10 @@ fn a_supervisor_sigkilled_during_a_stop_fault_leaves_no_process_stopped() {
     let run = spawn("hil", &args.iter().map(String::as_str).collect::<Vec<_>>());
     wait_for_plant(&id);
     std::thread::sleep(Duration::from_millis(2500));
-    // The controller is stopped now; kill the supervisor alone.
-    // SAFETY: kill(2) on the supervisor alone, not its group.
-    unsafe { libc::kill(supervisor_pid(&run), libc::SIGKILL) };
-    // The stop ends (at 4 s of run time, or when the kernel resumes the orphaned
-    // group) whatever happened: the controller resumes and ends with the others.
-    all_gone(&id, Duration::from_secs(15));
+    // The controller is stopped now. The stop ends (at 4 s of run time, or when the
+    // kernel resumes the orphaned group) whatever happens to the supervisor: the
+    // controller resumes and ends with the others.
+    kill_supervisor_alone(&run, &id);
     assert!(
         dir.path().join("plant_timing.json").exists(),
         "the plant wrote no report"
@@ -543,12 +553,6 @@ fn a_supervisor_sigkilled_during_a_stop_fault_leaves_no_process_stopped() {
         dir.path().join("summary.json").exists(),
         "the monitor wrote no summary"
     );
-    for log in ["plant.log", "controller.log", "monitor.log"] {
-        let text = std::fs::read_to_string(dir.path().join(log)).unwrap_or_default();
-        assert!(!text.contains("panicked"), "{log}: {text}");
-    }
-    drop(run);
-    let cleaned = hil(&["clean", "--prefix", &id], LONG);
-    assert_success(&cleaned, "hil clean");
-    assert_nothing_left(&id);
+    assert_no_log_panicked(dir.path());
+    clean_after(run, &id);
 }

@@ -3,7 +3,7 @@
 //! so they are serialised: overlapping real-time measurements on two cores would only
 //! measure each other. No wall-clock thresholds: only counts, order and cleanup.
 
-use bench::loops::LoopSpec;
+use bench::loops::{LoopResult, LoopSpec};
 use bench::{LatencyResult, RawWait, floor, hog, iceoryx_raw, loops, uds};
 use runtime::wait::WaitStrategy;
 use std::path::{Path, PathBuf};
@@ -84,6 +84,37 @@ fn ours(prefix: &str) -> String {
     format!("{prefix}{}-", std::process::id())
 }
 
+/// A loop at 1 kHz for `duration_s`, paced by the clock or in lockstep.
+fn at_1khz(duration_s: f64, realtime: bool) -> LoopSpec {
+    LoopSpec {
+        rate_hz: 1000.0,
+        duration_s,
+        realtime,
+    }
+}
+
+/// A real-time loop ran `ticks` cycles at 1 kHz, each on time or counted as missed,
+/// paced by the clock, and scheduled as `hil run` schedules its processes.
+fn assert_one_cycle_per_tick(r: &LoopResult, ticks: u64) {
+    assert!(r.realtime);
+    assert_eq!(r.cycles, ticks);
+    assert_eq!(r.on_time + r.misses, r.cycles);
+    assert!(r.on_time > 0, "no torque arrived in time: {r:?}");
+    assert_eq!(r.latency.samples, r.on_time);
+    // Ticks of 1 ms: the last one comes a period before the run's end at the soonest.
+    let paced_s = (ticks - 1) as f64 / 1000.0;
+    assert!(r.wall_s >= paced_s, "wall {} s", r.wall_s);
+    assert_scheduled_as_a_run(&r.latency);
+}
+
+/// The Unix-socket measurements removed their socket directories.
+fn assert_no_socket_dir_left() {
+    assert_eq!(
+        leftovers(&std::env::temp_dir(), &ours(uds::DIR_PREFIX)),
+        Vec::<PathBuf>::new()
+    );
+}
+
 #[test]
 fn floor_records_every_round_trip_in_order_and_removes_its_file() {
     let _serial = serial();
@@ -119,79 +150,36 @@ fn uds_records_every_round_trip_and_removes_its_socket_dir() {
     let _serial = serial();
     let r = uds::measure(N).unwrap();
     assert_ordered(&r, N as u64);
-    assert_eq!(
-        leftovers(&std::env::temp_dir(), &ours(uds::DIR_PREFIX)),
-        Vec::<PathBuf>::new()
-    );
+    assert_no_socket_dir_left();
 }
 
 #[test]
 fn uds_control_loop_in_lockstep_runs_exactly_the_requested_cycles() {
     let _serial = serial();
-    // 1 kHz for 1.5 s of simulated time: 1500 cycles, as fast as the round trips allow.
-    let r = loops::over_uds(
-        &scenario(),
-        "smdob",
-        LoopSpec {
-            rate_hz: 1000.0,
-            duration_s: 1.5,
-            realtime: false,
-        },
-    )
-    .unwrap();
+    // 1.5 s of simulated time: 1500 cycles, as fast as the round trips allow.
+    let r = loops::over_uds(&scenario(), "smdob", at_1khz(1.5, false)).unwrap();
     assert_eq!((r.cycles, r.on_time, r.misses), (1500, 1500, 0));
     assert!(!r.realtime && !r.safe_stop);
     assert_ordered(&r.latency, 1500);
     assert!(r.cycles_per_s > 0.0 && r.cycles_per_s.is_finite());
     assert!(r.plant_cpu_share > 0.0 && r.controller_cpu_share > 0.0);
-    assert_eq!(
-        leftovers(&std::env::temp_dir(), &ours(uds::DIR_PREFIX)),
-        Vec::<PathBuf>::new()
-    );
+    assert_no_socket_dir_left();
 }
 
 #[test]
 fn uds_control_loop_in_realtime_runs_one_cycle_per_tick_with_latency() {
     let _serial = serial();
-    let r = loops::over_uds(
-        &scenario(),
-        "smdob",
-        LoopSpec {
-            rate_hz: 1000.0,
-            duration_s: 0.5,
-            realtime: true,
-        },
-    )
-    .unwrap();
-    assert!(r.realtime);
-    assert_eq!(r.cycles, 500);
-    assert_eq!(r.on_time + r.misses, r.cycles);
-    assert!(r.on_time > 0, "no torque arrived in time: {r:?}");
-    assert_eq!(r.latency.samples, r.on_time);
+    let r = loops::over_uds(&scenario(), "smdob", at_1khz(0.5, true)).unwrap();
+    assert_one_cycle_per_tick(&r, 500);
     assert!(r.latency.p50_us > 0.0 && r.latency.p50_us <= r.latency.max_us);
-    // Paced by the clock: 500 ticks of 1 ms take at least 499 ms of wall time.
-    assert!(r.wall_s >= 0.499, "wall {} s", r.wall_s);
     assert!(r.plant_cpu_share > 0.0 && r.controller_cpu_share > 0.0);
-    assert_scheduled_as_a_run(&r.latency);
-    assert_eq!(
-        leftovers(&std::env::temp_dir(), &ours(uds::DIR_PREFIX)),
-        Vec::<PathBuf>::new()
-    );
+    assert_no_socket_dir_left();
 }
 
 #[test]
 fn uds_control_loop_rejects_an_unknown_controller_before_starting_a_peer() {
     let _serial = serial();
-    let e = loops::over_uds(
-        &scenario(),
-        "no-such-observer",
-        LoopSpec {
-            rate_hz: 1000.0,
-            duration_s: 0.1,
-            realtime: false,
-        },
-    )
-    .unwrap_err();
+    let e = loops::over_uds(&scenario(), "no-such-observer", at_1khz(0.1, false)).unwrap_err();
     assert!(format!("{e:#}").contains("no-such-observer"), "{e:#}");
 }
 
@@ -201,29 +189,16 @@ fn thread_control_loop_runs_one_cycle_per_tick_and_lockstep_runs_them_all() {
     let r = loops::over_local(
         &scenario(),
         "smdob",
-        LoopSpec {
-            rate_hz: 1000.0,
-            duration_s: 0.5,
-            realtime: true,
-        },
+        at_1khz(0.5, true),
         WaitStrategy::Hybrid,
     )
     .unwrap();
-    assert!(r.realtime && r.transport == "iceoryx2-local");
-    assert_eq!(r.cycles, 500);
-    assert_eq!(r.on_time + r.misses, r.cycles);
-    assert!(r.on_time > 0, "no torque arrived in time: {r:?}");
-    assert_eq!(r.latency.samples, r.on_time);
-    assert!(r.wall_s >= 0.499, "wall {} s", r.wall_s);
-    assert_scheduled_as_a_run(&r.latency);
+    assert_eq!(r.transport, "iceoryx2-local");
+    assert_one_cycle_per_tick(&r, 500);
     let r = loops::over_local(
         &scenario(),
         "smdob",
-        LoopSpec {
-            rate_hz: 1000.0,
-            duration_s: 1.5,
-            realtime: false,
-        },
+        at_1khz(1.5, false),
         WaitStrategy::Hybrid,
     )
     .unwrap();

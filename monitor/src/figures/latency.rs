@@ -1,7 +1,7 @@
 //! Latency figures: percentile curves of several methods (the benchmark), a run's
 //! latency histogram and its latency over time with misses and faults marked.
 
-use super::draw::{bounds, decimate, draw_grid, tick_label};
+use super::draw::{bounds, decimate, draw_grid, draw_legend, legend_key, tick_label};
 use super::{FONT, FigureError, MAX_POINTS, PALETTE};
 use crate::histogram::LatencyHistogram;
 use crate::record::{CycleRecord, EventRecord};
@@ -171,21 +171,12 @@ pub fn plot_latency(
                 .draw_series(LineSeries::new(xy.iter().copied(), c.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(*name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
-                });
+                .legend(legend_key(c));
             chart
                 .draw_series(xy.iter().map(|&p| Circle::new(p, 3, c.filled())))
                 .map_err(|e| e.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(|e| e.to_string())
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)
     })
 }
 
@@ -334,22 +325,13 @@ pub fn plot_latency_over_time(
                 )
                 .map_err(|e| e.to_string())?
                 .label(kind.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
-                });
+                .legend(legend_key(colour));
         }
         if MARKED
             .iter()
             .any(|(k, _)| events.iter().any(|e| e.kind == *k))
         {
-            chart
-                .configure_series_labels()
-                .label_font((FONT, 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(|e| e.to_string())?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
     })

@@ -47,54 +47,61 @@ fn error_panel(joint: usize, col: usize) -> (String, &'static str, fn(&CycleReco
     }
 }
 
-/// Paper Figures 1-4: for each joint (one row each) the tracking error e1 and the
-/// estimation error dtilde = dbar - dhat over time.
-pub fn plot_tracking(records: &[CycleRecord], path: &Path, title: &str) -> Result<(), FigureError> {
-    let dof = dof_of(records);
+/// Column 0 of the effort figure shows the applied torque u.
+fn effort_panel(
+    joint: usize,
+    _col: usize,
+) -> (String, &'static str, fn(&CycleRecord, usize) -> f64) {
+    (format!("joint {}: torque u", joint + 1), "u (N m)", u_of)
+}
+
+/// The panel of a joint and column: caption, axis label, value.
+type Panel = fn(usize, usize) -> (String, &'static str, fn(&CycleRecord, usize) -> f64);
+
+/// One row per joint, `columns` panels a row `row_px` high, each drawing every series
+/// that has the joint, one colour per series; a named series is in the legend of the
+/// first row only (with seven rows a legend in every panel hides the curves).
+fn plot_joints(
+    series: &[(Option<&str>, &[CycleRecord])],
+    path: &Path,
+    title: &str,
+    (row_px, columns): (u32, usize),
+    panel: Panel,
+) -> Result<(), FigureError> {
+    let dof = series.iter().map(|(_, r)| dof_of(r)).max().unwrap_or(0);
     require_dof(dof, path)?;
-    let span = time_span(std::iter::once(records));
+    let span = time_span(series.iter().map(|(_, r)| *r));
     draw_grid(
         path,
         title,
-        (1400, 60 + row_height(dof, 330) * dof as u32),
-        (dof, 2),
+        (1400, 60 + row_height(dof, row_px) * dof as u32),
+        (dof, columns),
         |j, col, area| {
-            let (caption, y_desc, f) = error_panel(j, col);
-            let line = Line {
-                label: None,
-                color: PALETTE[0],
-                points: joint_series(records, j, f),
-            };
-            draw_panel(area, &caption, y_desc, &[line], span)
+            let (caption, y_desc, f) = panel(j, col);
+            let lines: Vec<Line> = series
+                .iter()
+                .enumerate()
+                .filter(|(_, (_, r))| dof_of(r) > j)
+                .map(|(i, (name, r))| Line {
+                    label: name.filter(|_| j == 0),
+                    color: PALETTE[i % PALETTE.len()],
+                    points: joint_series(r, j, f),
+                })
+                .collect();
+            draw_panel(area, &caption, y_desc, &lines, span)
         },
     )
 }
 
+/// Paper Figures 1-4: for each joint (one row each) the tracking error e1 and the
+/// estimation error dtilde = dbar - dhat over time.
+pub fn plot_tracking(records: &[CycleRecord], path: &Path, title: &str) -> Result<(), FigureError> {
+    plot_joints(&[(None, records)], path, title, (330, 2), error_panel)
+}
+
 /// The applied torque u of each joint over time, one row per joint.
 pub fn plot_effort(records: &[CycleRecord], path: &Path, title: &str) -> Result<(), FigureError> {
-    let dof = dof_of(records);
-    require_dof(dof, path)?;
-    let span = time_span(std::iter::once(records));
-    draw_grid(
-        path,
-        title,
-        (1400, 60 + row_height(dof, 300) * dof as u32),
-        (dof, 1),
-        |j, _, area| {
-            let line = Line {
-                label: None,
-                color: PALETTE[0],
-                points: joint_series(records, j, u_of),
-            };
-            draw_panel(
-                area,
-                &format!("joint {}: torque u", j + 1),
-                "u (N m)",
-                &[line],
-                span,
-            )
-        },
-    )
+    plot_joints(&[(None, records)], path, title, (300, 1), effort_panel)
 }
 
 /// e1 and dtilde of each joint for several controllers in one figure (like the
@@ -104,29 +111,7 @@ pub fn plot_overlay(
     path: &Path,
     title: &str,
 ) -> Result<(), FigureError> {
-    let dof = series.iter().map(|(_, r)| dof_of(r)).max().unwrap_or(0);
-    require_dof(dof, path)?;
-    let span = time_span(series.iter().map(|(_, r)| *r));
-    draw_grid(
-        path,
-        title,
-        (1400, 60 + row_height(dof, 330) * dof as u32),
-        (dof, 2),
-        |j, col, area| {
-            let (caption, y_desc, f) = error_panel(j, col);
-            let lines: Vec<Line> = series
-                .iter()
-                .enumerate()
-                .filter(|(_, (_, r))| dof_of(r) > j)
-                .map(|(i, (name, r))| Line {
-                    // One legend per column, in the first row: with seven rows a legend
-                    // in every panel hides the curves.
-                    label: (j == 0).then_some(*name),
-                    color: PALETTE[i % PALETTE.len()],
-                    points: joint_series(r, j, f),
-                })
-                .collect();
-            draw_panel(area, &caption, y_desc, &lines, span)
-        },
-    )
+    let named: Vec<(Option<&str>, &[CycleRecord])> =
+        series.iter().map(|&(name, r)| (Some(name), r)).collect();
+    plot_joints(&named, path, title, (330, 2), error_panel)
 }
