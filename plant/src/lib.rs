@@ -20,8 +20,8 @@ pub use model::{Dynamics, Model, OneLink, TwoLink, build};
 pub use node::PlantNode;
 pub use plant::Plant;
 
-/// The most joints a plant may have (same constant as the scenario and the messages).
-pub const MAX_DOF: usize = scenario::MAX_DOF;
+/// The most joints a plant may have: the message contract's.
+pub use ipc_types::MAX_DOF;
 
 /// One value per joint; entries at index `>= dof` are unused and kept at 0.0.
 pub type Joints = [f64; MAX_DOF];

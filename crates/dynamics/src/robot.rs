@@ -10,8 +10,8 @@
 use crate::spatial::{Articulated, Force, Inertia, Mat3, Motion, Pose, Vec3, axis_angle};
 use nalgebra::SMatrix;
 
-/// The most joints a chain may have.
-pub const MAX_DOF: usize = 7;
+/// The most joints a chain may have: the message contract's.
+pub use ipc_types::MAX_DOF;
 
 /// One value per joint; entries at index `>= dof` are unused (0.0 in outputs).
 pub type Joints = [f64; MAX_DOF];
