@@ -24,7 +24,9 @@
 //!
 //! A missing gain section gives no warning here: building the controller reports it.
 
+use crate::gains::parsed;
 use crate::nominal::Nominal;
+use crate::observer::{LesoGains, NdobGains, SmdobGains, StoGains};
 use crate::trajectory::Reference;
 use crate::{Joints, MAX_DOF};
 use scenario::{Scenario, Warning};
@@ -49,7 +51,9 @@ pub fn none(_: &Scenario) -> Vec<Warning> {
 /// Theorem 1 for the SMDOB, whatever its discretisation.
 fn theorem_1(s: &Scenario, w: &mut Warnings) {
     let c = &s.controller;
-    let Some(g) = c.smdob else { return };
+    let Some(g) = parsed::<SmdobGains>(s, "smdob") else {
+        return;
+    };
     if c.law.k <= 1.0 {
         w.warn(
             "controller.law.k",
@@ -96,7 +100,7 @@ fn theorem_1(s: &Scenario, w: &mut Warnings) {
 pub fn smdob_explicit(s: &Scenario) -> Vec<Warning> {
     let mut w = Warnings(Vec::new());
     theorem_1(s, &mut w);
-    if let Some(g) = s.controller.smdob {
+    if let Some(g) = parsed::<SmdobGains>(s, "smdob") {
         let h = s.period_s();
         for (field, gain, name) in [
             ("controller.smdob.l1", g.l1, "l1"),
@@ -142,7 +146,7 @@ fn euler_pole(w: &mut Warnings, field: &str, what: &str, (pole, why): (&str, &st
 }
 
 pub fn leso(s: &Scenario) -> Vec<Warning> {
-    let x = s.controller.leso.map(|g| g.w0 * s.period_s());
+    let x = parsed::<LesoGains>(s, "leso").map(|g| g.w0 * s.period_s());
     pole_warnings(
         x,
         "controller.leso.w0",
@@ -152,7 +156,7 @@ pub fn leso(s: &Scenario) -> Vec<Warning> {
 }
 
 pub fn ndob(s: &Scenario) -> Vec<Warning> {
-    let x = s.controller.ndob.map(|g| g.c * s.period_s());
+    let x = parsed::<NdobGains>(s, "ndob").map(|g| g.c * s.period_s());
     pole_warnings(x, "controller.ndob.c", "NDOB", ("c h", "pole 1 - c h"))
 }
 
@@ -167,7 +171,7 @@ fn pole_warnings(x: Option<f64>, field: &str, what: &str, pole: (&str, &str)) ->
 
 pub fn sto(s: &Scenario) -> Vec<Warning> {
     let mut w = Warnings(Vec::new());
-    let Some(g) = s.controller.sto else {
+    let Some(g) = parsed::<StoGains>(s, "sto") else {
         return w.0;
     };
     let b = disturbance_bounds(s, 0.0);

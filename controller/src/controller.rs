@@ -1,68 +1,46 @@
-//! One controller = reference + nominal model + law gains + one observer, stepped once per
-//! sample.
+//! A controller: a registry entry's name and the cycle it built, stepped once per sample.
 
-use crate::law::tracking_law;
+use crate::Joints;
+use crate::cycle::{ControlOutput, Cycle, ObserverLaw};
 use crate::nominal::Nominal;
 use crate::observer::Observer;
 use crate::registry::{self, ControllerError};
 use crate::trajectory::Reference;
-use crate::{Joints, MAX_DOF};
 use scenario::{LawGains, Scenario};
-
-/// Everything one sample produced (torque and telemetry).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControlOutput {
-    /// Torque `u_k`, Eq. (8).
-    pub u: Joints,
-    /// Desired position `q_d(t_k)`.
-    pub qd: Joints,
-    /// Tracking error `e1 = qd - q`.
-    pub e1: Joints,
-    /// `dhat_k`, the estimate used in `u_k`.
-    pub dhat: Joints,
-    /// The observer's velocity estimate paired with `dhat_k` (zeros if it has none).
-    pub xhat: Joints,
-    /// `f0(x_k) + B0(x_k) u_k`, for the monitor's `dbar_k = qdd_true - nominal_acc`.
-    pub nominal_acc: Joints,
-}
 
 pub struct Controller {
     name: String,
-    reference: Reference,
-    nominal: Nominal,
-    law: LawGains,
-    observer: Box<dyn Observer>,
-    period: f64,
+    cycle: Box<dyn Cycle>,
 }
 
 impl std::fmt::Debug for Controller {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Controller")
             .field("name", &self.name)
-            .field("nominal", &self.nominal)
-            .field("law", &self.law)
-            .field("period", &self.period)
+            .field("dof", &self.cycle.dof())
             .finish_non_exhaustive()
     }
 }
 
 impl Controller {
     /// The controller `name` of the registry, for scenario `s`: an unknown name is an error
-    /// listing the known ones; a missing gain section is an error naming it.
+    /// listing the known ones; a missing gain section, a section no controller owns or a
+    /// bad gain (of any controller's section) is an error naming it.
     pub fn from_scenario(s: &Scenario, name: &str) -> Result<Controller, ControllerError> {
         let entry = registry::find(name)?;
-        let c = &s.controller;
-        Ok(Controller::with_observer(
-            name,
-            Reference::new(&c.reference),
-            Nominal::from_config(&c.nominal),
-            c.law,
-            entry.observer(s)?,
-            s.period_s(),
-        ))
+        registry::check_sections(s)?;
+        Ok(Controller::new(name, entry.build(s)?))
     }
 
-    /// Any observer, e.g. one not in the registry; `period` is the control period h (s).
+    /// Any cycle under a name, e.g. one not in the registry.
+    pub fn new(name: impl Into<String>, cycle: Box<dyn Cycle>) -> Controller {
+        Controller {
+            name: name.into(),
+            cycle,
+        }
+    }
+
+    /// The law of Eq. (8) with any observer; `period` is the control period h (s).
     pub fn with_observer(
         name: impl Into<String>,
         reference: Reference,
@@ -71,14 +49,8 @@ impl Controller {
         observer: Box<dyn Observer>,
         period: f64,
     ) -> Controller {
-        Controller {
-            name: name.into(),
-            reference,
-            nominal,
-            law,
-            observer,
-            period,
-        }
+        let cycle = ObserverLaw::new(reference, nominal, law, observer, period);
+        Controller::new(name, Box::new(cycle))
     }
 
     pub fn name(&self) -> &str {
@@ -86,66 +58,46 @@ impl Controller {
     }
 
     pub fn dof(&self) -> usize {
-        self.nominal.dof()
+        self.cycle.dof()
     }
 
-    /// One sample at time t with measurement (q, dq): computes u_k with dhat_k, then advances
-    /// the observer to k+1 with h = the scenario period. nominal_acc = f0(x_k) + B0(x_k) u_k.
+    /// One sample at time t with measurement (q, dq): the torque u_k and its telemetry.
     pub fn step(&mut self, t: f64, q: &Joints, dq: &Joints) -> ControlOutput {
-        let (qd, dqd, qdd_d) = self.reference.at(t);
-        let dhat = *self.observer.estimate();
-        let xhat = *self.observer.velocity_estimate();
-        let law = tracking_law(&self.law, &self.nominal, q, dq, (&qd, &dqd, &qdd_d), &dhat);
-        let b0u = self.nominal.b0_mul(q, &law.u);
-        let mut nominal_acc = [0.0; MAX_DOF];
-        for j in 0..self.dof() {
-            nominal_acc[j] = law.f0[j] + b0u[j];
-        }
-        self.observer.update(dq, &nominal_acc, self.period);
-        ControlOutput {
-            u: law.u,
-            qd,
-            e1: law.e1,
-            dhat,
-            xhat,
-            nominal_acc,
-        }
+        self.cycle.step(t, q, dq)
     }
 
     /// Computes the torque for a state one period after `t` at `q`, `dq` (a guess of the
     /// next state) and throws it away: nothing changes, but the law's code and the
     /// model's data are in the caches when the real state comes.
     pub fn warm(&self, t: f64, q: &Joints, dq: &Joints) {
-        let (qd, dqd, qdd_d) = self.reference.at(t + self.period);
-        let dhat = self.observer.estimate();
-        let law = tracking_law(&self.law, &self.nominal, q, dq, (&qd, &dqd, &qdd_d), dhat);
-        std::hint::black_box(self.nominal.b0_mul(q, &law.u));
+        self.cycle.warm(t, q, dq);
     }
 
     /// The observer's estimate `dhat` for the next sample.
     pub fn observer_estimate(&self) -> &Joints {
-        self.observer.estimate()
+        self.cycle.estimate()
     }
 
     /// The observer's velocity estimate `xhat` for the next sample.
     pub fn observer_velocity(&self) -> &Joints {
-        self.observer.velocity_estimate()
+        self.cycle.velocity_estimate()
     }
 
     /// After lost samples: the observer keeps its estimate, re-synchronised with `dq`.
     pub fn resync_observer(&mut self, dq: &Joints) {
-        self.observer.resync(dq);
+        self.cycle.resync(dq);
     }
 
     /// Bumpless restart: observer.reset(dq).
     pub fn reset_observer(&mut self, dq: &Joints) {
-        self.observer.reset(dq);
+        self.cycle.reset(dq);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::MAX_DOF;
     use crate::testkit::*;
 
     #[test]
@@ -161,8 +113,8 @@ mod tests {
     #[test]
     fn from_scenario_missing_section_is_named() {
         let mut s = paper_scenario(true);
-        s.controller.leso = None;
-        s.controller.smdob = None;
+        s.controller.remove_section("leso");
+        s.controller.remove_section("smdob");
         let text = |name| Controller::from_scenario(&s, name).unwrap_err().to_string();
         assert_eq!(
             text("leso"),
@@ -175,6 +127,33 @@ mod tests {
         assert!(
             Controller::from_scenario(&s, "pd").is_ok(),
             "pd needs no observer section"
+        );
+    }
+
+    /// The scenario loads whatever the gain tables hold; the registry's entries check
+    /// them, every table whichever controller runs, in one line naming the field.
+    #[test]
+    fn from_scenario_names_a_bad_gain_or_an_unknown_section() {
+        let s = Scenario::from_toml_str(&ONE_LINK_TOML.replace("l1 = 5.0", "l1 = -5.0")).unwrap();
+        for name in ["smdob", "pd"] {
+            assert_eq!(
+                Controller::from_scenario(&s, name).unwrap_err().to_string(),
+                "invalid field `controller.smdob.l1`: must be a positive number, got -5"
+            );
+        }
+        let text = ONE_LINK_TOML.replace("[controller.leso]", "[controller.lesso]");
+        let s = Scenario::from_toml_str(&text).unwrap();
+        assert_eq!(
+            Controller::from_scenario(&s, "pd").unwrap_err().to_string(),
+            "`controller.lesso`: no controller has gains in this section; known sections: \
+             smdob, leso, sto, ndob"
+        );
+        let s = Scenario::from_toml_str(&ONE_LINK_TOML.replace("l3 = 8.0", "")).unwrap();
+        assert_eq!(
+            Controller::from_scenario(&s, "leso")
+                .unwrap_err()
+                .to_string(),
+            "`controller.smdob`: missing field `l3`"
         );
     }
 
@@ -250,7 +229,7 @@ mod tests {
                 assert!((out.nominal_acc[j] - f0[j] - b0u[j]).abs() < 1e-12);
             }
             assert_eq!(out.dhat, previous_estimate);
-            previous_estimate = *c.observer.estimate();
+            previous_estimate = *c.observer_estimate();
             q[0] += 1e-3;
             dq[1] += 2e-3;
         }

@@ -11,6 +11,8 @@
 pub mod bench;
 pub mod conditions;
 mod controller;
+pub mod cycle;
+pub mod gains;
 pub mod law;
 mod node;
 pub mod nominal;
@@ -21,7 +23,9 @@ pub mod trajectory;
 #[cfg(test)]
 mod testkit;
 
-pub use controller::{ControlOutput, Controller};
+pub use controller::Controller;
+pub use cycle::{ControlOutput, Cycle, ObserverLaw};
+pub use gains::Gains;
 pub use law::{LawOutput, tracking_law};
 pub use node::ControllerNode;
 pub use nominal::Nominal;
@@ -29,8 +33,8 @@ pub use observer::Observer;
 pub use registry::{ControllerError, warnings};
 pub use trajectory::Reference;
 
-/// The most joints a controller handles; the scenario's limit.
-pub const MAX_DOF: usize = scenario::MAX_DOF;
+/// The most joints a controller handles: the message contract's.
+pub use ipc_types::MAX_DOF;
 
 /// One value per joint; entries at and beyond the model's `dof` are 0.0.
 pub type Joints = [f64; MAX_DOF];

@@ -282,7 +282,27 @@ pub const SINE_SAMPLE_LAG: f64 = 1.5 * 1e-3 * SINE_RATE;
 /// = 0.5e-3 * 3.9 * sup|dq| (~1.1) ~ 2.1e-3 for the known plant.
 pub const ZOH_FLOOR: f64 = 2.5e-3;
 
-/// The one-link paper scenario's gains for the observers that have no paper values.
-pub fn one_link_gains() -> scenario::ControllerConfig {
-    paper_scenario(false).controller
+/// Sets `[controller.<section>]` of `s` to `gains`.
+pub fn set_gains(s: &mut Scenario, section: &str, gains: impl serde::Serialize) {
+    let table = toml::Table::try_from(gains).expect("gains serialise to a table");
+    s.controller.set_section(section, table);
+}
+
+/// The one-link paper scenario's gains of `[controller.<section>]`.
+pub fn one_link_gains<G: crate::Gains>(section: &str) -> G {
+    crate::gains::parsed(&paper_scenario(false), section).expect("the one-link scenario's gains")
+}
+
+/// The observer of controller `name` with the one-link scenario's gains (one joint).
+pub fn one_link_observer(name: &str) -> Box<dyn crate::Observer> {
+    use crate::observer::*;
+    match name {
+        "pd" => Box::new(NoObserver::new()),
+        "smdob" => Box::new(Smdob::new(1, one_link_gains("smdob"))),
+        "smdob-implicit" => Box::new(SmdobImplicit::new(1, one_link_gains("smdob"))),
+        "leso" => Box::new(Leso::new(1, one_link_gains("leso"))),
+        "sto" => Box::new(Sto::new(1, one_link_gains("sto"))),
+        "ndob" => Box::new(Ndob::new(1, one_link_gains("ndob"))),
+        _ => panic!("no observer for `{name}`"),
+    }
 }

@@ -119,11 +119,16 @@ fn invalid_scenario_files_name_the_field_or_line() {
             line.contains(expected) && line.contains(name),
             "{name}: {line}"
         );
-        // The process binaries validate the same way.
-        let line =
-            fails_with_one_line("plant", &["--scenario", &path, "--run-id", &run_id("scen")]);
+        // The process binaries validate the same way; a controller's gains are the
+        // controller's (its registry entry checks them), the rest every process's.
+        let binary = if name.contains("gain") || name.starts_with("missing") {
+            "controller"
+        } else {
+            "plant"
+        };
+        let line = fails_with_one_line(binary, &["--scenario", &path, "--run-id", &run_id("scen")]);
         assert!(
-            line.starts_with("plant: error:") && line.contains(expected),
+            line.starts_with(&format!("{binary}: error:")) && line.contains(expected),
             "{name}: {line}"
         );
     }

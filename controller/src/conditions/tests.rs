@@ -20,11 +20,15 @@ fn fields(w: &[Warning]) -> Vec<&str> {
 #[test]
 fn warnings_flag_smdob_theorem_1_conditions() {
     let mut s = paper_scenario(false);
-    s.controller.smdob = Some(scenario::SmdobGains {
-        l1: 0.5,
-        l2: 0.8,
-        l3: 8.0,
-    });
+    set_gains(
+        &mut s,
+        "smdob",
+        crate::observer::SmdobGains {
+            l1: 0.5,
+            l2: 0.8,
+            l3: 8.0,
+        },
+    );
     s.controller.law = LawGains { a1: 0.4, k: 0.9 };
     let w = warnings(&s, "smdob");
     assert_eq!(
@@ -46,11 +50,15 @@ fn warnings_flag_smdob_theorem_1_conditions() {
 #[test]
 fn warnings_flag_l3_below_the_disturbance_bound_of_eq_29() {
     let mut s = paper_scenario(true);
-    s.controller.smdob = Some(scenario::SmdobGains {
-        l1: 8.0,
-        l2: 3.0,
-        l3: 0.5,
-    });
+    set_gains(
+        &mut s,
+        "smdob",
+        crate::observer::SmdobGains {
+            l1: 8.0,
+            l2: 3.0,
+            l3: 0.5,
+        },
+    );
     let w = warnings(&s, "smdob");
     assert_eq!(fields(&w), ["controller.smdob.l3"]);
     assert!(w[0].condition.contains("Eq. (29)"), "{}", w[0]);
@@ -70,13 +78,17 @@ fn warnings_flag_l3_below_the_disturbance_bound_of_eq_29() {
 fn warnings_flag_explicit_euler_bounds() {
     let mut s = paper_scenario(false);
     s.run.rate_hz = 20.0; // h = 0.05
-    s.controller.smdob = Some(scenario::SmdobGains {
-        l1: 50.0,
-        l2: 3.0,
-        l3: 8.0,
-    });
-    s.controller.leso = Some(scenario::LesoGains { w0: 30.0 }); // w0 h = 1.5
-    s.controller.ndob = Some(scenario::NdobGains { c: 50.0 }); // c h = 2.5
+    set_gains(
+        &mut s,
+        "smdob",
+        crate::observer::SmdobGains {
+            l1: 50.0,
+            l2: 3.0,
+            l3: 8.0,
+        },
+    );
+    set_gains(&mut s, "leso", crate::observer::LesoGains { w0: 30.0 }); // w0 h = 1.5
+    set_gains(&mut s, "ndob", crate::observer::NdobGains { c: 50.0 }); // c h = 2.5
     let w = warnings(&s, "smdob");
     assert_eq!(fields(&w), ["controller.smdob.l1"]);
     assert!(w[0].condition.contains("l1 h < 2"), "{}", w[0]);
@@ -87,7 +99,7 @@ fn warnings_flag_explicit_euler_bounds() {
     let w = warnings(&s, "leso");
     assert_eq!(fields(&w), ["controller.leso.w0"]);
     assert!(w[0].condition.contains("w0 h < 1"), "{}", w[0]);
-    s.controller.leso = Some(scenario::LesoGains { w0: 50.0 });
+    set_gains(&mut s, "leso", crate::observer::LesoGains { w0: 50.0 });
     assert!(
         warnings(&s, "leso")[0]
             .condition
@@ -100,26 +112,34 @@ fn warnings_flag_explicit_euler_bounds() {
 #[test]
 fn warnings_flag_sto_k2_below_the_disturbance_rate() {
     let mut s = paper_scenario(true);
-    s.controller.sto = Some(scenario::StoGains {
-        k1: 3.4,
-        k2: 0.05,
-        k3: 0.0,
-    });
+    set_gains(
+        &mut s,
+        "sto",
+        crate::observer::StoGains {
+            k1: 3.4,
+            k2: 0.05,
+            k3: 0.0,
+        },
+    );
     let w = warnings(&s, "sto");
     assert_eq!(fields(&w), ["controller.sto.k2"]);
     assert!(w[0].condition.contains("k2 > C"), "{}", w[0]);
-    s.controller.sto = Some(scenario::StoGains {
-        k1: 3.4,
-        k2: 5.5,
-        k3: 2500.0,
-    });
+    set_gains(
+        &mut s,
+        "sto",
+        crate::observer::StoGains {
+            k1: 3.4,
+            k2: 5.5,
+            k3: 2500.0,
+        },
+    );
     assert_eq!(fields(&warnings(&s, "sto")), ["controller.sto.k3"]);
 }
 
 #[test]
 fn warnings_ignore_unknown_names_and_missing_sections() {
     let mut s = paper_scenario(false);
-    s.controller.leso = None;
+    s.controller.remove_section("leso");
     assert!(warnings(&s, "leso").is_empty());
     assert!(warnings(&s, "lqr").is_empty());
 }

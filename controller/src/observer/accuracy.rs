@@ -18,8 +18,9 @@ struct Accuracy {
 }
 
 fn cases() -> Vec<Accuracy> {
-    let g = one_link_gains();
-    let (w0, c, k2) = (g.leso.unwrap().w0, g.ndob.unwrap().c, g.sto.unwrap().k2);
+    let w0 = one_link_gains::<super::LesoGains>("leso").w0;
+    let c = one_link_gains::<super::NdobGains>("ndob").c;
+    let k2 = one_link_gains::<super::StoGains>("sto").k2;
     vec![
         // Sliding with the explicit sign: dhat moves by h l3 = 8e-3 every sample and xt
         // oscillates over a few samples, so the error is chattering-limited; measured
@@ -68,7 +69,6 @@ fn cases() -> Vec<Accuracy> {
 
 #[test]
 fn every_observer_estimates_both_disturbances_within_its_bound() {
-    let s = paper_scenario(false);
     let cases = cases();
     // Every observer of the registry has a bound here (pd, which has none, is checked below).
     assert_eq!(
@@ -77,12 +77,7 @@ fn every_observer_estimates_both_disturbances_within_its_bound() {
         "an observer of the registry has no accuracy bound"
     );
     for case in cases {
-        let observer = || {
-            registry::find(case.controller)
-                .unwrap()
-                .observer(&s)
-                .unwrap()
-        };
+        let observer = || one_link_observer(case.controller);
         let e = late_estimate_error(&run_known_plant(observer(), constant_disturbance, 20.0));
         assert!(
             e < case.constant,
@@ -103,8 +98,7 @@ fn every_observer_estimates_both_disturbances_within_its_bound() {
 
 #[test]
 fn pd_estimate_is_always_zero() {
-    let s = paper_scenario(false);
-    let pd = registry::find("pd").unwrap().observer(&s).unwrap();
+    let pd = one_link_observer("pd");
     let samples = run_known_plant(pd, sine_disturbance, 5.0);
     assert!(samples.iter().all(|x| x.dhat == [0.0; crate::MAX_DOF]));
     // The disturbance is really there: the estimate error is the whole disturbance.

@@ -15,7 +15,21 @@
 //! and free of sample-rate sign alternation for `w0 h < 1`.
 
 use super::{Explicit, Injection};
-use scenario::LesoGains;
+use crate::gains::{Gains, positive};
+use serde::{Deserialize, Serialize};
+
+/// Bandwidth-parameterised gains, `[controller.leso]`: `beta1 = 2 w0`, `beta2 = w0^2`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LesoGains {
+    pub w0: f64,
+}
+
+impl Gains for LesoGains {
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        positive("w0", self.w0)
+    }
+}
 
 pub type Leso = Explicit<LesoGains>;
 

@@ -17,12 +17,12 @@ mod smdob;
 mod smdob_implicit;
 mod sto;
 
-pub use leso::Leso;
-pub use ndob::Ndob;
+pub use leso::{Leso, LesoGains};
+pub use ndob::{Ndob, NdobGains};
 pub use none::NoObserver;
-pub use smdob::Smdob;
+pub use smdob::{Smdob, SmdobGains};
 pub use smdob_implicit::SmdobImplicit;
-pub use sto::Sto;
+pub use sto::{Sto, StoGains};
 
 use crate::Joints;
 

@@ -20,8 +20,22 @@
 //! Initial/reset state: `z = -c dq` at the first measurement, so `dhat` starts at 0.
 
 use super::Observer;
+use crate::gains::{Gains, positive};
 use crate::{Joints, MAX_DOF};
-use scenario::NdobGains;
+use serde::{Deserialize, Serialize};
+
+/// Gain `L = c I`, `[controller.ndob]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NdobGains {
+    pub c: f64,
+}
+
+impl Gains for NdobGains {
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        positive("c", self.c)
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct Ndob {

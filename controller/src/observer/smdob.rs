@@ -16,7 +16,26 @@
 //! Initial state `xhat = dhat = 0` (paper Sec. 4).
 
 use super::{Explicit, Injection, sgn};
-use scenario::SmdobGains;
+use crate::gains::{Gains, positive};
+use serde::{Deserialize, Serialize};
+
+/// SMDOB Eqs. (10)-(11) (the paper's lambda_1..3), `[controller.smdob]`; also used by
+/// `smdob-implicit`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SmdobGains {
+    pub l1: f64,
+    pub l2: f64,
+    pub l3: f64,
+}
+
+impl Gains for SmdobGains {
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        positive("l1", self.l1)?;
+        positive("l2", self.l2)?;
+        positive("l3", self.l3)
+    }
+}
 
 pub type Smdob = Explicit<SmdobGains>;
 

@@ -45,8 +45,8 @@
 //! Initial state `xhat = dhat = 0` (paper Sec. 4); the first `update` only records `a_0`.
 
 use super::Observer;
+use super::SmdobGains;
 use crate::{Joints, MAX_DOF};
-use scenario::SmdobGains;
 
 #[derive(Debug, Clone)]
 pub struct SmdobImplicit {
@@ -128,7 +128,7 @@ mod tests {
     use crate::testkit::*;
 
     fn implicit() -> Box<SmdobImplicit> {
-        Box::new(SmdobImplicit::new(1, one_link_gains().smdob.unwrap()))
+        Box::new(SmdobImplicit::new(1, one_link_gains("smdob")))
     }
 
     /// One step solves (10)-(11) with `s ∈ Sgn(xt_{k+1})`, inside and outside the band.
@@ -179,7 +179,7 @@ mod tests {
     #[test]
     fn smdob_implicit_chatters_at_least_5x_less_than_explicit() {
         let d = |t: f64| 0.5 + 0.2 * (0.5 * t).cos();
-        let gains = one_link_gains().smdob.unwrap();
+        let gains: SmdobGains = one_link_gains("smdob");
         let explicit = run_known_plant(Box::new(Smdob::new(1, gains)), d, 20.0);
         let implicit = run_known_plant(Box::new(SmdobImplicit::new(1, gains)), d, 20.0);
         let tv = |s: &[Sample]| total_variation(s, 10.0, |x| x.dhat[0]);

@@ -20,7 +20,27 @@
 //! sample and `xt` stays within O(h^2); the linear term alone is stable for `k3 h < 2`.
 
 use super::{Explicit, Injection, sgn};
-use scenario::StoGains;
+use crate::gains::{Gains, non_negative, positive};
+use serde::{Deserialize, Serialize};
+
+/// Gains, `[controller.sto]`: `k1 |xt|^(1/2) sgn(xt)` and `k2 sgn(xt)`, plus a linear term
+/// `k3 xt` (0 for the classic form).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoGains {
+    pub k1: f64,
+    pub k2: f64,
+    #[serde(default)]
+    pub k3: f64,
+}
+
+impl Gains for StoGains {
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        positive("k1", self.k1)?;
+        positive("k2", self.k2)?;
+        non_negative("k3", self.k3)
+    }
+}
 
 pub type Sto = Explicit<StoGains>;
 

@@ -174,7 +174,9 @@ impl Experiment {
         self.check_source()?;
         let mut warnings = scenario.warnings();
         if self.source == ControllerSource::Builtin {
-            controller::Controller::from_scenario(&scenario, &self.controller)?;
+            // The controller's gains are checked here, not at load: name the file.
+            controller::Controller::from_scenario(&scenario, &self.controller)
+                .with_context(|| self.scenario_file.display().to_string())?;
             warnings.extend(controller::warnings(&scenario, &self.controller));
         }
         for warning in warnings {

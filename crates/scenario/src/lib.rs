@@ -11,6 +11,7 @@
 //! the file (errors name the field: `plant.model.path`, `controller.nominal.path`), so
 //! the joint count every per-joint array is checked against comes from the URDF.
 
+mod controller_config;
 mod resolve;
 mod schema;
 mod validate;
@@ -21,9 +22,8 @@ pub use validate::{ScenarioError, Warning};
 
 use std::path::Path;
 
-/// The most joints a scenario may have; mirrors `ipc_types::MAX_DOF` (checked in tests
-/// there) and the rigid-body library's.
-pub const MAX_DOF: usize = 7;
+/// The most joints a scenario may have: the message contract's.
+pub use ipc_types::MAX_DOF;
 
 /// Highest control rate: a 10 us period, already below what a sleeping wake-up can pace.
 pub const MAX_RATE_HZ: f64 = 100_000.0;
@@ -31,7 +31,6 @@ pub const MAX_RATE_HZ: f64 = 100_000.0;
 pub const MAX_CYCLES: u64 = 100_000_000;
 /// Most RK4 steps per control period.
 pub const MAX_SUBSTEPS: u32 = 1000;
-const _: () = assert!(MAX_DOF == dynamics::MAX_DOF);
 
 impl Scenario {
     /// Reads, parses and validates a scenario file; relative URDF paths are resolved

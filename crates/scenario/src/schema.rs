@@ -1,6 +1,7 @@
 //! The scenario schema. Field names are the TOML keys; see `scenarios/*.toml` for examples
 //! and README "Scenario files" for the reference.
 
+pub use crate::controller_config::ControllerConfig;
 pub use dynamics::{OneLinkParams, PendulumParams, TwoLinkParams};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -346,25 +347,6 @@ impl Default for SafetyConfig {
     }
 }
 
-/// What the controller knows: nominal model, gains of the law and of each observer,
-/// and the reference. Observer sections are optional; the one selected must be present.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ControllerConfig {
-    pub nominal: NominalConfig,
-    pub law: LawGains,
-    /// Desired joint trajectory q_d(t), one signal per joint.
-    pub reference: Vec<Signal>,
-    #[serde(default)]
-    pub smdob: Option<SmdobGains>,
-    #[serde(default)]
-    pub leso: Option<LesoGains>,
-    #[serde(default)]
-    pub sto: Option<StoGains>,
-    #[serde(default)]
-    pub ndob: Option<NdobGains>,
-}
-
 /// The nominal model `qdd = f0(q, dq) + B0(q) u`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -385,38 +367,4 @@ pub enum NominalConfig {
 pub struct LawGains {
     pub a1: f64,
     pub k: f64,
-}
-
-/// SMDOB Eqs. (10)-(11) (paper's lambda_1..3); also used by `smdob-implicit`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SmdobGains {
-    pub l1: f64,
-    pub l2: f64,
-    pub l3: f64,
-}
-
-/// Linear extended state observer, bandwidth-parameterised: `beta1 = 2 w0`, `beta2 = w0^2`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LesoGains {
-    pub w0: f64,
-}
-
-/// Super-twisting observer gains: `k1 |xt|^(1/2) sgn(xt)` and `k2 sgn(xt)`, plus a linear
-/// term `k3 xt` (0 for the classic form).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StoGains {
-    pub k1: f64,
-    pub k2: f64,
-    #[serde(default)]
-    pub k3: f64,
-}
-
-/// Nonlinear disturbance observer (Chen et al. 2000) with `L = c I`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NdobGains {
-    pub c: f64,
 }

@@ -248,22 +248,6 @@ impl Scenario {
         positive("controller.law.a1", c.law.a1)?;
         positive("controller.law.k", c.law.k)?;
         signals("controller.reference", &c.reference, dof)?;
-        if let Some(g) = &c.smdob {
-            positive("controller.smdob.l1", g.l1)?;
-            positive("controller.smdob.l2", g.l2)?;
-            positive("controller.smdob.l3", g.l3)?;
-        }
-        if let Some(g) = &c.leso {
-            positive("controller.leso.w0", g.w0)?;
-        }
-        if let Some(g) = &c.sto {
-            positive("controller.sto.k1", g.k1)?;
-            positive("controller.sto.k2", g.k2)?;
-            non_negative("controller.sto.k3", g.k3)?;
-        }
-        if let Some(g) = &c.ndob {
-            positive("controller.ndob.c", g.c)?;
-        }
         Ok(())
     }
 }

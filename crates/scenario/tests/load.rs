@@ -21,7 +21,11 @@ fn paper_scenarios_load() {
     assert_eq!((one.dof(), one.cycles()), (1, 20_000));
     let two = Scenario::from_toml_str(&paper("two_link")).unwrap();
     assert_eq!((two.dof(), two.cycles()), (2, 40_000));
-    assert_eq!(two.controller.smdob.unwrap().l3, 17.0);
+    // The observers' gain tables are kept for the controller's registry, by name.
+    let sections: Vec<&str> = two.controller.sections().map(|(name, _)| name).collect();
+    assert_eq!(sections, ["leso", "ndob", "smdob", "sto"]);
+    let smdob = two.controller.section("smdob").unwrap();
+    assert_eq!(smdob["l3"].as_float(), Some(17.0));
 }
 
 #[test]
@@ -43,7 +47,12 @@ fn malformed_files_are_rejected_naming_the_key_or_type() {
             "m1 = 8.0\nm3 = 1.0",
             "unknown field `m3`",
         ),
-        ("one_link", "l3 = 8.0", "", "missing field `l3`"),
+        (
+            "one_link",
+            "[controller]\n",
+            "[controller]\nkp = 3.0\n",
+            "`controller.kp` must be a table",
+        ),
         (
             "one_link",
             "rate_hz = 1000.0",
@@ -63,7 +72,6 @@ fn non_positive_values_name_the_field() {
     for (from, to, field) in [
         ("rate_hz = 1000.0", "rate_hz = 0.0", "run.rate_hz"),
         ("k = 3.0", "k = -3.0", "controller.law.k"),
-        ("l2 = 3.0", "l2 = 0.0", "controller.smdob.l2"),
         ("substeps = 1", "substeps = 0", "plant.substeps"),
         (
             "torque_limit = [50.0]",
