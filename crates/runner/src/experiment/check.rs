@@ -2,7 +2,7 @@
 
 use super::{ControllerSource, Experiment, RunMode};
 use crate::external;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use scenario::Scenario;
 
 impl Experiment {
@@ -12,7 +12,9 @@ impl Experiment {
         self.check_source()?;
         let mut warnings = scenario.warnings();
         if self.source == ControllerSource::Builtin {
-            controller::Controller::from_scenario(scenario, &self.controller)?;
+            // The controller's gains are checked here, not at load: name the file.
+            controller::Controller::from_scenario(scenario, &self.controller)
+                .with_context(|| self.scenario_file.display().to_string())?;
             warnings.extend(controller::warnings(scenario, &self.controller));
         }
         for warning in warnings {
