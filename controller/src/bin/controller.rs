@@ -11,7 +11,6 @@ use runtime::delay::DelayInjector;
 use runtime::deploy::{ControllerEnd, ControllerSetup, LoopSpec, serve_controller};
 use runtime::link;
 use runtime::mode::Mode;
-use runtime::namespace::PeerState;
 use runtime::peer_liveness::{PeerLiveness, PeerLoss};
 use runtime::reports::ControllerStats;
 use runtime::schedule::serve::{Serve, ServeEnd, Supervision};

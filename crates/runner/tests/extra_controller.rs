@@ -5,7 +5,7 @@
 
 use controller::registry::{self, Entry, Setup};
 use controller::{ControlOutput, ControllerError, Cycle, Gains, Reference};
-use monitor::Keep;
+use monitor::RecordsKept;
 use runner::inprocess;
 use scenario::Scenario;
 use serde::Deserialize;
@@ -110,7 +110,7 @@ fn a_registered_controller_runs_offline_with_its_own_gains() {
     assert!(registry::names().any(|n| n == "joint-pd"));
     let mut s = one_link_with("kp = 40.0\nkd = 2.5\nbias = 0.75").unwrap();
     s.run.duration_s = 0.5;
-    let run = inprocess::run(&s, "joint-pd", Keep::All).unwrap();
+    let run = inprocess::run(&s, "joint-pd", RecordsKept::All).unwrap();
     assert_eq!(run.records.len(), 500);
     // Its gains reached it: every torque is the law with kp = 40, kd = 2.5, bias = 0.75
     // at the state the plant reported (below the torque limit, so applied as computed).
@@ -121,7 +121,7 @@ fn a_registered_controller_runs_offline_with_its_own_gains() {
         assert_eq!(rec.u[0], expected, "t = {}", rec.t);
     }
     // The shipped controllers still check their sections: the extra table is known now.
-    assert!(inprocess::run(&s, "smdob", Keep::ForFigures).is_ok());
+    assert!(inprocess::run(&s, "smdob", RecordsKept::ForFigures).is_ok());
 }
 
 #[test]
@@ -130,7 +130,9 @@ fn a_registered_controller_rejects_a_wrong_gain_with_one_line() {
     let s = one_link_with("kp = -1.0\nkd = 2.5").unwrap();
     let line = format!(
         "{:#}",
-        inprocess::run(&s, "joint-pd", Keep::All).err().unwrap()
+        inprocess::run(&s, "joint-pd", RecordsKept::All)
+            .err()
+            .unwrap()
     );
     assert_eq!(
         line,
@@ -139,13 +141,15 @@ fn a_registered_controller_rejects_a_wrong_gain_with_one_line() {
     // A bad table is a bad scenario whichever controller runs.
     let line = format!(
         "{:#}",
-        inprocess::run(&s, "smdob", Keep::All).err().unwrap()
+        inprocess::run(&s, "smdob", RecordsKept::All).err().unwrap()
     );
     assert!(line.contains("`controller.joint_pd.kp`"), "{line}");
     let s = one_link_with("kp = 1.0\nkq = 2.5").unwrap();
     let line = format!(
         "{:#}",
-        inprocess::run(&s, "joint-pd", Keep::All).err().unwrap()
+        inprocess::run(&s, "joint-pd", RecordsKept::All)
+            .err()
+            .unwrap()
     );
     assert!(
         line.starts_with("`controller.joint_pd`: unknown field `kq`"),
