@@ -22,7 +22,7 @@ use runtime::link::{Link, Pub, Sub, publish, receive};
 use runtime::namespace::PeerState;
 use runtime::transport::monitoring::Incoming;
 use runtime::two_host::BridgeArgs;
-use runtime::wait::{WaitStrategy, WaitOutcome, Waiter};
+use runtime::wait::{WaitOutcome, WaitStrategy, Waiter};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
