@@ -74,6 +74,19 @@ pub struct CycleRecord {
 pub const NO_TELEMETRY: u32 = 1 << 16;
 
 impl CycleRecord {
+    /// The cycle without what the clock decides: its stamps, the measured latency,
+    /// which process answered and whether a host stall was noticed. What is left is the
+    /// physics, equal bit for bit across transports and hosts in lockstep.
+    pub fn physics(&self) -> CycleRecord {
+        CycleRecord {
+            latency_ns: 0,
+            stamps: Default::default(),
+            controller_id: 0,
+            flags: self.flags & !ipc_types::messages::cycle_flags::HOST_STALL,
+            ..*self
+        }
+    }
+
     /// The one way a record is made: cycle k's state and truth from the plant, the
     /// figures of merit `model` computes from them, and the controller's telemetry
     /// answering it (`None`: it never came; its claims and estimates are then zero and

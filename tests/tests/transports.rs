@@ -4,7 +4,6 @@
 //! short real-time run over each transport completes with its cycle count.
 
 use hil_tests::*;
-use ipc_types::messages::cycle_flags;
 use monitor::CycleRecord;
 use serde_json::Value;
 use std::path::Path;
@@ -16,18 +15,6 @@ fn records(dir: &Path) -> Vec<CycleRecord> {
     monitor::read_recording_status(dir.join("recording-0.bin"))
         .expect("read the recording")
         .cycles()
-}
-
-/// A cycle without what the clock decides: stamps, latency, the controller's id and
-/// the host-stall flag.
-fn physics(r: &CycleRecord) -> CycleRecord {
-    CycleRecord {
-        latency_ns: 0,
-        stamps: Default::default(),
-        controller_id: 0,
-        flags: r.flags & !cycle_flags::HOST_STALL,
-        ..*r
-    }
 }
 
 /// `hil run` of scenario `name` over `transport` for `duration` seconds with `extra`;
@@ -74,7 +61,7 @@ fn lockstep_over_uds_and_local_equals_iceoryx2_bit_for_bit_for_both_paper_scenar
             assert_eq!(recorded.len(), reference.len(), "{run}: cycles recorded");
             assert_eq!(summary["recording"]["lost"], 0, "{run}");
             for (a, b) in reference.iter().zip(&recorded) {
-                let (a, b) = (physics(a), physics(b));
+                let (a, b) = (a.physics(), b.physics());
                 assert_eq!(a, b, "{run}: cycle {} differs", a.cycle);
                 for (u, v) in a.u.iter().zip(&b.u) {
                     assert_eq!(u.to_bits(), v.to_bits(), "{run}: cycle {}", a.cycle);

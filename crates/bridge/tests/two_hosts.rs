@@ -125,18 +125,6 @@ fn side_report(dir: &Path) -> String {
     report
 }
 
-/// A cycle without what the clock decides: its stamps, the measured latency, which
-/// process answered and whether a host stall was noticed. What is left is the physics.
-fn physics(r: &CycleRecord) -> CycleRecord {
-    CycleRecord {
-        latency_ns: 0,
-        stamps: Default::default(),
-        controller_id: 0,
-        flags: r.flags & !cycle_flags::HOST_STALL,
-        ..*r
-    }
-}
-
 /// The two-link SMDOB in lockstep across the bridge equals the single-host lockstep
 /// run bit for bit: every cycle of the recording and every metric of the summary.
 #[test]
@@ -180,7 +168,7 @@ fn lockstep_across_the_bridge_equals_the_single_host_run_bit_for_bit() {
     assert_eq!(a.len(), 10_000);
     assert_eq!(a.len(), b.len(), "cycles recorded");
     for (x, y) in a.iter().zip(&b) {
-        let (x, y) = (physics(x), physics(y));
+        let (x, y) = (x.physics(), y.physics());
         assert_eq!(x, y, "cycle {} differs", x.cycle);
         for (u, v) in x.u.iter().zip(&y.u) {
             assert_eq!(u.to_bits(), v.to_bits(), "cycle {}", x.cycle);
