@@ -26,6 +26,8 @@
 pub mod alloc_count;
 pub mod analytic;
 pub mod bench;
+mod joint;
+mod linalg;
 mod model;
 mod robot;
 pub mod spatial;
