@@ -42,16 +42,17 @@ fn real_time_run(
     duration: &str,
     plant_args: &[&str],
 ) -> RealTimeRun {
-    real_time_run_of(test, &two_link(), proto, hold_misses, duration, plant_args)
+    real_time_run_of(test, &two_link(), proto, hold_misses, duration, "1000", plant_args)
 }
 
-/// [`real_time_run`] of the scenario file `sc`.
+/// [`real_time_run`] of the scenario file `sc` at `rate` Hz on both hosts.
 fn real_time_run_of(
     test: &str,
     sc: &str,
     proto: &str,
     hold_misses: u32,
     duration: &str,
+    rate: &str,
     plant_args: &[&str],
 ) -> RealTimeRun {
     let (plant, controller) = (
@@ -69,6 +70,8 @@ fn real_time_run_of(
         duration,
         "--hold-misses",
         &hold,
+        "--rate",
+        rate,
     ];
     let mut hosts = Hosts::new(test);
     let (p, c) = hosts.run(
@@ -317,8 +320,13 @@ fn a_partition_brakes_the_plant_and_the_link_coming_back_rearms_it() {
         "partition",
         &rearm_20.to_string_lossy(),
         "tcp",
-        100,
+        50,
         "16",
+        // At 500 Hz a slow CI host's round trip across the veth (700 us at the median
+        // in one run) leaves the deadline room, so the 20 on-time torques of the re-arm
+        // and the reconvergence after it depend on the partition, not on the host. 50
+        // misses at 500 Hz are 100 ms: the 200 ms partition brakes.
+        "500",
         &["--fault", "partition@3:200ms"],
     );
     let row = injected(&summary, "partition");
@@ -366,7 +374,16 @@ fn added_delay_raises_the_latency_and_counts_in_the_network_share() {
         plant,
         controller: _,
         summary,
-    } = real_time_run("delay", "tcp", 100, "8", &["--fault", "netdelay@3:3:300us"]);
+    } = real_time_run(
+        "delay",
+        "tcp",
+        // A test of the latency a delay adds, not of the brake: a slow host whose round
+        // trip plus the delay passes the 1 ms deadline for 100 cycles in a row (seen on
+        // a CI machine) must not end it in a safe stop.
+        100_000,
+        "8",
+        &["--fault", "netdelay@3:3:300us"],
+    );
     let row = injected(&summary, "netdelay");
     let recs = records(plant.path());
     let median = |from: f64, to: f64| {
