@@ -10,8 +10,8 @@
 //!   re-synchronises with the measurement rather than integrating the gap as one step.
 
 use crate::Controller;
-use ipc_types::messages::{State, Telemetry, Torque, plant_flags};
-use runtime::node::{ControllerCycle, ControllerReply};
+use ipc_types::messages::{State, plant_flags};
+use runtime::node::{ControllerCycle, ControllerReply, LawClaims};
 
 pub struct ControllerNode {
     controller: Controller,
@@ -62,32 +62,22 @@ impl ControllerCycle for ControllerNode {
         self.observe(state);
         let out = self.controller.step(state.t, &state.q, &state.dq);
         let dof = self.controller.dof() as u32;
-        let answered = ControllerReply {
-            torque: Torque {
-                answers: state.seq,
-                stamp_ns: 0,
-                received_ns,
-                controller_id: self.instance_id,
-                dof,
-                flags: 0,
-                u: out.u,
-            },
-            telemetry: Telemetry {
-                seq: state.seq,
-                stamp_ns: 0,
-                t: state.t,
-                count: self.answered,
-                controller_id: self.instance_id,
-                dof,
-                _reserved: 0,
-                qd: out.qd,
-                e1: out.e1,
-                dhat: out.dhat,
-                xhat: out.xhat,
-                nominal_acc: out.nominal_acc,
-                u: out.u,
-            },
+        let claims = LawClaims {
+            u: out.u,
+            qd: out.qd,
+            e1: out.e1,
+            dhat: out.dhat,
+            xhat: out.xhat,
+            nominal_acc: out.nominal_acc,
         };
+        let answered = ControllerReply::answering(
+            state,
+            received_ns,
+            self.instance_id,
+            self.answered,
+            dof,
+            &claims,
+        );
         self.answered += 1;
         self.last_state = Some(*state);
         answered
@@ -125,10 +115,9 @@ mod tests {
     }
 
     /// A plant braked for 200 ms, then re-armed: the torque that re-arms it continues
-    /// the ones that qualified it (measured 4.6e-4 N m, the law's own change per sample
-    /// as the reference moves), whereas an observer left running against the locked
-    /// joints winds its estimate up (dhat -2.6 in 200 ms for `smdob`) and the re-arming
-    /// torque carries that wind-up (8 N m).
+    /// the ones that qualified it (it changes by about the law's own change per sample as
+    /// the reference moves), whereas an observer left running against the locked joints
+    /// winds its estimate up and the re-arming torque carries that wind-up (several N m).
     #[test]
     fn the_torque_is_continuous_across_a_rearm_for_every_observer() {
         let locked = |seq, braked| state(seq, &[0.1, 0.3], &[0.0, 0.0], braked);

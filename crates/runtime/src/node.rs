@@ -6,6 +6,7 @@
 //! trait and runs under the same schedules, deadlines and faults.
 
 pub use crate::answer_match::{Answer, AnswerWait, StaleTorques, UnmatchedTorques};
+use ipc_types::MAX_DOF;
 use ipc_types::messages::{Event, State, Telemetry, Torque, Truth};
 
 /// Everything the schedule knows about cycle `k` when it hands it to the plant node.
@@ -62,6 +63,58 @@ pub trait PlantCycle {
 pub struct ControllerReply {
     pub torque: Torque,
     pub telemetry: Telemetry,
+}
+
+/// What a control law says about one state: the torque and the claims that explain it
+/// (the telemetry's payload).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawClaims {
+    pub u: [f64; MAX_DOF],
+    pub qd: [f64; MAX_DOF],
+    pub e1: [f64; MAX_DOF],
+    pub dhat: [f64; MAX_DOF],
+    pub xhat: [f64; MAX_DOF],
+    pub nominal_acc: [f64; MAX_DOF],
+}
+
+impl ControllerReply {
+    /// The `count`-th reply of controller `controller_id` (of `dof` joints) to `state`,
+    /// received at `received_ns`; the port stamps it when it sends it.
+    pub fn answering(
+        state: &State,
+        received_ns: u64,
+        controller_id: u64,
+        count: u64,
+        dof: u32,
+        claims: &LawClaims,
+    ) -> Self {
+        ControllerReply {
+            torque: Torque {
+                answers: state.seq,
+                stamp_ns: 0,
+                received_ns,
+                controller_id,
+                dof,
+                flags: 0,
+                u: claims.u,
+            },
+            telemetry: Telemetry {
+                seq: state.seq,
+                stamp_ns: 0,
+                t: state.t,
+                count,
+                controller_id,
+                dof,
+                _reserved: 0,
+                qd: claims.qd,
+                e1: claims.e1,
+                dhat: claims.dhat,
+                xhat: claims.xhat,
+                nominal_acc: claims.nominal_acc,
+                u: claims.u,
+            },
+        }
+    }
 }
 
 /// The controller's side of a control cycle: one answer per state.

@@ -10,11 +10,11 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_types::MAX_DOF;
-use ipc_types::messages::{AnnounceKind, Process, State, Telemetry, Torque};
+use ipc_types::messages::{AnnounceKind, Process, State};
 use plant::Plant;
 use runtime::cli::{ControllerArgs, run_main};
 use runtime::link::{self, Link};
-use runtime::node::{ControllerCycle, ControllerReply};
+use runtime::node::{ControllerCycle, ControllerReply, LawClaims};
 use runtime::schedule::serve::{Serve, Supervision};
 use runtime::transport::iceoryx::IoxControllerPort;
 use std::process::ExitCode;
@@ -87,32 +87,22 @@ impl ControllerCycle for Liar {
             // Its dtilde = qdd_true - nominal_acc - dhat is then zero.
             nominal_acc[j] = qdd[j] - CLAIMED_DHAT;
         }
-        let answered = ControllerReply {
-            torque: Torque {
-                answers: state.seq,
-                stamp_ns: 0,
-                received_ns,
-                controller_id: self.instance_id,
-                dof: dof as u32,
-                flags: 0,
-                u,
-            },
-            telemetry: Telemetry {
-                seq: state.seq,
-                stamp_ns: 0,
-                t: state.t,
-                count: self.answered,
-                controller_id: self.instance_id,
-                dof: dof as u32,
-                _reserved: 0,
-                qd: state.q,
-                e1: [0.0; MAX_DOF],
-                dhat,
-                xhat: state.dq,
-                nominal_acc,
-                u,
-            },
+        let claims = LawClaims {
+            u,
+            qd: state.q,
+            e1: [0.0; MAX_DOF],
+            dhat,
+            xhat: state.dq,
+            nominal_acc,
         };
+        let answered = ControllerReply::answering(
+            state,
+            received_ns,
+            self.instance_id,
+            self.answered,
+            dof as u32,
+            &claims,
+        );
         self.answered += 1;
         answered
     }
