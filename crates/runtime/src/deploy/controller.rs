@@ -61,17 +61,6 @@ impl ControllerPort for ControllerEnd {
         }
     }
 
-    fn wait_state(
-        &mut self,
-        expected_ns: Option<u64>,
-        until_ns: u64,
-    ) -> Result<WaitOutcome<(State, u64)>> {
-        match &mut self.socket {
-            None => self.iox.wait_state(expected_ns, until_ns),
-            Some(socket) => socket.wait_state(expected_ns, until_ns),
-        }
-    }
-
     fn wait_state_warming(
         &mut self,
         expected_ns: Option<u64>,
@@ -80,7 +69,7 @@ impl ControllerPort for ControllerEnd {
     ) -> Result<WaitOutcome<(State, u64)>> {
         match &mut self.socket {
             None => self.iox.wait_state_warming(expected_ns, until_ns, warm),
-            Some(socket) => socket.wait_state(expected_ns, until_ns),
+            Some(socket) => socket.wait_state_warming(expected_ns, until_ns, warm),
         }
     }
 

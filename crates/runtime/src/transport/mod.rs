@@ -61,22 +61,23 @@ pub trait ControllerPort {
     fn prepare(&mut self) -> Result<()> {
         Ok(())
     }
-    /// Waits until `until_ns` for the next state, which is due at `expected_ns` if known.
-    /// Returns it with the time it was received.
-    fn wait_state(
-        &mut self,
-        expected_ns: Option<u64>,
-        until_ns: u64,
-    ) -> Result<WaitOutcome<(State, u64)>>;
-    /// [`ControllerPort::wait_state`], calling `warm` once if the wait stops sleeping
-    /// before the state is due (see [`crate::node::ControllerCycle::warm`]).
+    /// Waits until `until_ns` for the next state, which is due at `expected_ns` if known,
+    /// calling `warm` once if the wait stops sleeping before the state is due (see
+    /// [`crate::node::ControllerCycle::warm`]; a port that never sleeps may ignore it).
+    /// Returns the state with the time it was received.
     fn wait_state_warming(
         &mut self,
         expected_ns: Option<u64>,
         until_ns: u64,
-        _warm: &mut dyn FnMut(),
+        warm: &mut dyn FnMut(),
+    ) -> Result<WaitOutcome<(State, u64)>>;
+    /// [`ControllerPort::wait_state_warming`] with nothing to warm.
+    fn wait_state(
+        &mut self,
+        expected_ns: Option<u64>,
+        until_ns: u64,
     ) -> Result<WaitOutcome<(State, u64)>> {
-        self.wait_state(expected_ns, until_ns)
+        self.wait_state_warming(expected_ns, until_ns, &mut || {})
     }
     /// Stamps and sends an answer (the torque first: it is on the critical path).
     fn send_answer(&mut self, answered: &mut ControllerReply) -> Result<()>;

@@ -127,10 +127,11 @@ pub struct UdsControllerPort {
 }
 
 impl ControllerPort for UdsControllerPort {
-    fn wait_state(
+    fn wait_state_warming(
         &mut self,
         _expected_ns: Option<u64>,
         until_ns: u64,
+        _warm: &mut dyn FnMut(),
     ) -> Result<WaitOutcome<(State, u64)>> {
         if !readable_before(self.stream.as_raw_fd(), until_ns)? {
             return Ok(if crate::termination::requested() {

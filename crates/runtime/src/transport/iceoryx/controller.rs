@@ -90,14 +90,6 @@ where
         self.torque.prepare()
     }
 
-    fn wait_state(
-        &mut self,
-        expected_ns: Option<u64>,
-        until_ns: u64,
-    ) -> Result<WaitOutcome<(State, u64)>> {
-        self.wait_state_warming(expected_ns, until_ns, &mut || {})
-    }
-
     fn wait_state_warming(
         &mut self,
         expected_ns: Option<u64>,
