@@ -89,6 +89,13 @@ fn pose_of(what: &str, origin: &urdf_rs::Pose) -> Result<Pose, UrdfError> {
     Ok(Pose::from_xyz_rpy(*origin.xyz, *origin.rpy))
 }
 
+/// One moving body as it is merged: the inertia of its links in its frame, and their names.
+#[derive(Debug, Default)]
+struct Body {
+    inertia: Inertia,
+    links: Vec<String>,
+}
+
 struct Builder<'a> {
     urdf: &'a urdf_rs::Robot,
     /// Link name -> index into `urdf.links`.
@@ -275,29 +282,34 @@ impl<'a> Builder<'a> {
         }
     }
 
-    /// Adds the inertia of `link` and of everything fixed below it (the whole subtree
-    /// must be fixed) to `acc`, `pose` being `link`'s frame in the body frame.
-    fn merge_rigid(
+    /// Adds `link`'s own inertia to `body`, `pose` being `link`'s frame in the body frame.
+    fn merge_link(&mut self, link: usize, pose: Pose, body: &mut Body) -> Result<(), UrdfError> {
+        body.inertia = body.inertia + self.link_inertia(link)?.to_parent(&pose);
+        body.links.push(self.urdf.links[link].name.clone());
+        Ok(())
+    }
+
+    /// Adds to `body` every link hanging through `joints` from the link at `pose` (the
+    /// whole subtree below them must be fixed).
+    fn merge_fixed(
         &mut self,
-        link: usize,
+        joints: &[usize],
         pose: Pose,
-        acc: &mut Inertia,
-        names: &mut Vec<String>,
+        body: &mut Body,
     ) -> Result<(), UrdfError> {
-        *acc = *acc + self.link_inertia(link)?.to_parent(&pose);
-        names.push(self.urdf.links[link].name.clone());
-        for k in self.children[link].clone() {
+        for &k in joints {
             let j = &self.urdf.joints[k];
             let child = self.link_index[j.child.link.as_str()];
-            let origin = pose_of(&format!("joint `{}`", j.name), &j.origin)?;
-            self.merge_rigid(child, pose.then(&origin), acc, names)?;
+            let child_pose = pose.then(&pose_of(&format!("joint `{}`", j.name), &j.origin)?);
+            self.merge_link(child, child_pose, body)?;
+            self.merge_fixed(&self.children[child].clone(), child_pose, body)?;
         }
         Ok(())
     }
 
     fn build(mut self) -> Result<Loaded, UrdfError> {
-        // (joint index, accumulated origin, body inertia, merged link names)
-        let mut chain: Vec<(usize, Pose, Inertia, Vec<String>)> = Vec::new();
+        // (joint index, accumulated origin, the body it moves)
+        let mut chain: Vec<(usize, Pose, Body)> = Vec::new();
         let mut link = self.root;
         // The current link's frame in the current body's frame (the base before the
         // first moving joint).
@@ -309,19 +321,9 @@ impl<'a> Builder<'a> {
                     is_moving(j) || self.moving_below[self.link_index[j.child.link.as_str()]]
                 });
             // This link and everything rigidly hanging from it belong to the current body.
-            if let Some((_, _, body, names)) = chain.last_mut() {
-                let mut acc = *body;
-                let mut merged = std::mem::take(names);
-                self.merge_link_only(link, pose, &mut acc, &mut merged)?;
-                for k in rigid {
-                    let j = &self.urdf.joints[k];
-                    let child = self.link_index[j.child.link.as_str()];
-                    let origin = pose_of(&format!("joint `{}`", j.name), &j.origin)?;
-                    self.merge_rigid(child, pose.then(&origin), &mut acc, &mut merged)?;
-                }
-                let last = chain.last_mut().expect("non-empty");
-                last.2 = acc;
-                last.3 = merged;
+            if let Some((_, _, body)) = chain.last_mut() {
+                self.merge_link(link, pose, body)?;
+                self.merge_fixed(&rigid, pose, body)?;
             }
             match movers.as_slice() {
                 [] => break,
@@ -330,7 +332,7 @@ impl<'a> Builder<'a> {
                     let origin = pose_of(&format!("joint `{}`", j.name), &j.origin)?;
                     let child = self.link_index[j.child.link.as_str()];
                     if is_moving(j) {
-                        chain.push((*k, pose.then(&origin), Inertia::ZERO, Vec::new()));
+                        chain.push((*k, pose.then(&origin), Body::default()));
                         pose = Pose::IDENTITY;
                     } else {
                         pose = pose.then(&origin);
@@ -357,12 +359,12 @@ impl<'a> Builder<'a> {
             ));
         }
         let mut joints = Vec::with_capacity(chain.len());
-        for (k, origin, body, names) in chain {
+        for (k, origin, body) in chain {
             let j = &self.urdf.joints[k];
             joints.push((
                 j.name.clone(),
                 j.child.link.clone(),
-                self.joint(j, origin, body, &names)?,
+                self.joint(j, origin, body.inertia, &body.links)?,
             ));
         }
         let robot =
@@ -378,19 +380,6 @@ impl<'a> Builder<'a> {
             robot,
             warnings: self.warnings,
         })
-    }
-
-    /// Merges only `link`'s own inertial (its fixed children are handled by the caller).
-    fn merge_link_only(
-        &mut self,
-        link: usize,
-        pose: Pose,
-        acc: &mut Inertia,
-        names: &mut Vec<String>,
-    ) -> Result<(), UrdfError> {
-        *acc = *acc + self.link_inertia(link)?.to_parent(&pose);
-        names.push(self.urdf.links[link].name.clone());
-        Ok(())
     }
 
     fn joint(
