@@ -97,33 +97,35 @@ impl CycleRecord {
         telemetry: Option<&Telemetry>,
         model: &TruthModel,
     ) -> Self {
-        let mut r = CycleRecord::zeroed(state.seq, state.t, state.dof);
-        r.q = state.q;
-        r.dq = state.dq;
-        r.u = truth.applied_u;
-        r.qdd_true = truth.qdd;
-        r.disturbance = truth.disturbance;
-        r.latency_ns = truth.latency_ns;
-        r.flags = truth.flags;
-        r.state_flags = state.flags;
-        r.stamps = truth.stamps;
         let figures = model.evaluate(state.t, &state.q, &state.dq, &truth.applied_u);
-        r.qd = figures.qd;
-        r.e1 = figures.e1;
-        r.nominal_acc = figures.nominal_acc;
-        match telemetry {
-            Some(m) => {
-                r.u_cmd = m.u;
-                r.controller_id = m.controller_id;
-                r.dhat = m.dhat;
-                r.xhat = m.xhat;
-                r.claimed_qd = m.qd;
-                r.claimed_e1 = m.e1;
-                r.claimed_nominal_acc = m.nominal_acc;
-            }
-            None => r.flags |= NO_TELEMETRY,
+        let (claims, missing) = match telemetry {
+            Some(m) => (*m, 0),
+            None => (Telemetry::default(), NO_TELEMETRY),
+        };
+        CycleRecord {
+            cycle: state.seq,
+            t: state.t,
+            dof: state.dof,
+            q: state.q,
+            dq: state.dq,
+            qd: figures.qd,
+            e1: figures.e1,
+            u: truth.applied_u,
+            u_cmd: claims.u,
+            dhat: claims.dhat,
+            xhat: claims.xhat,
+            nominal_acc: figures.nominal_acc,
+            claimed_qd: claims.qd,
+            claimed_e1: claims.e1,
+            claimed_nominal_acc: claims.nominal_acc,
+            qdd_true: truth.qdd,
+            disturbance: truth.disturbance,
+            latency_ns: truth.latency_ns,
+            flags: truth.flags | missing,
+            state_flags: state.flags,
+            controller_id: claims.controller_id,
+            stamps: truth.stamps,
         }
-        r
     }
 
     /// A record of `dof` joints with every value zero (a base for building records).
