@@ -56,6 +56,28 @@ fn bad_command_lines_are_refused_before_anything_starts() {
             &["--wait", "sometimes"],
             "unknown wait strategy `sometimes`",
         ),
+        // A link timing that is no duration (it used to panic in the supervisor).
+        (
+            &[
+                "--role",
+                "plant",
+                "--listen",
+                "tcp/127.0.0.1:7447",
+                "--peer-timeout=-1",
+            ],
+            "--peer-timeout -1",
+        ),
+        (
+            &[
+                "--role",
+                "plant",
+                "--listen",
+                "tcp/127.0.0.1:7447",
+                "--peer-silence",
+                "NaN",
+            ],
+            "--peer-silence NaN",
+        ),
     ];
     for (extra, expected) in cases {
         let mut args = vec!["run"];

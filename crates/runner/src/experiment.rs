@@ -129,10 +129,8 @@ pub struct Experiment {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TwoHostSpec {
     pub role: Role,
-    pub listen: Option<String>,
-    pub connect: Option<String>,
-    /// Seconds to wait for the other host's side at start-up.
-    pub peer_timeout: f64,
+    /// Where this host's bridge meets the other's, and how it judges the link.
+    pub link: runtime::two_host::LinkArgs,
     /// The interface a `netdelay` fault delays (default: the one holding the listen
     /// address).
     pub net_dev: Option<String>,

@@ -163,7 +163,7 @@ pub fn check_spec(e: &crate::experiment::Experiment) -> Result<()> {
     if e.mode == crate::experiment::RunMode::Offline {
         anyhow::bail!("--role needs two processes on two hosts: not --mode offline");
     }
-    let endpoint = match (&spec.listen, &spec.connect) {
+    let endpoint = match (&spec.link.listen, &spec.link.connect) {
         (Some(e), None) | (None, Some(e)) => e,
         (Some(_), Some(_)) => anyhow::bail!("give --listen or --connect, not both"),
         (None, None) => anyhow::bail!(
@@ -172,6 +172,7 @@ pub fn check_spec(e: &crate::experiment::Experiment) -> Result<()> {
         ),
     };
     runtime::two_host::check_endpoint(endpoint).map_err(anyhow::Error::msg)?;
+    spec.link.check().map_err(anyhow::Error::msg)?;
     if e.mode == crate::experiment::RunMode::Lockstep && endpoint.starts_with("udp/") {
         anyhow::bail!("lockstep needs lossless delivery: use a tcp/ endpoint, not udp/");
     }
@@ -201,7 +202,11 @@ pub fn check_spec(e: &crate::experiment::Experiment) -> Result<()> {
 
 /// The run id both hosts use when none is given: `two-host-<port>`.
 pub fn default_run_id(spec: &crate::experiment::TwoHostSpec) -> Option<String> {
-    let endpoint = spec.listen.as_deref().or(spec.connect.as_deref())?;
+    let endpoint = spec
+        .link
+        .listen
+        .as_deref()
+        .or(spec.link.connect.as_deref())?;
     runtime::two_host::endpoint_port(endpoint).map(|port| format!("two-host-{port}"))
 }
 
@@ -212,7 +217,7 @@ fn bin_dir_of_hil() -> Result<std::path::PathBuf> {
 /// The interface delayed by `netdelay`: given, or the one holding the listen address.
 fn net_dev(spec: &crate::experiment::TwoHostSpec) -> Option<String> {
     spec.net_dev.clone().or_else(|| {
-        let endpoint = spec.listen.as_ref()?;
+        let endpoint = spec.link.listen.as_ref()?;
         let (_, address) = endpoint.split_once('/')?;
         let (host, _) = address.rsplit_once(':')?;
         crate::netfaults::interface_of(host)
@@ -242,13 +247,7 @@ pub fn side(e: &crate::experiment::Experiment, run: &runtime::cli::RunArgs) -> O
         bridge: BridgeArgs {
             run: run.clone(),
             role: spec.role,
-            link: runtime::two_host::LinkArgs {
-                listen: spec.listen.clone(),
-                connect: spec.connect.clone(),
-                peer_timeout: spec.peer_timeout,
-                peer_silence: 0.05,
-                heartbeat_ms: 5,
-            },
+            link: spec.link.clone(),
             cpu: None,
             emulate_delay,
         },

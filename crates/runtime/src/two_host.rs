@@ -72,22 +72,47 @@ pub fn endpoint_port(endpoint: &str) -> Option<u16> {
 /// Where the bridge meets its peer, and how it judges the link.
 #[derive(Debug, Clone, PartialEq, Args, Serialize)]
 pub struct LinkArgs {
-    /// Listen for the peer's bridge here (the plant's host, usually).
+    /// Two hosts: listen for the other host's bridge, e.g. tcp/0.0.0.0:7447 (the
+    /// plant's host, usually).
     #[arg(long)]
     pub listen: Option<String>,
-    /// Connect to the peer's bridge here (the controller's host, usually).
+    /// Two hosts: connect to the other host's bridge, e.g. tcp/192.0.2.1:7447 (the
+    /// controller's host, usually).
     #[arg(long)]
     pub connect: Option<String>,
-    /// Seconds to wait for the other host's bridge (and its controller) at start-up.
+    /// Two hosts: seconds to wait for the other host's bridge (and its controller) at
+    /// start-up.
     #[arg(long, default_value_t = 60.0)]
     pub peer_timeout: f64,
-    /// Seconds without any frame from the peer's bridge after which the link is
-    /// reported lost (a partition, or the peer gone).
+    /// Two hosts: seconds without any frame from the peer's bridge after which the
+    /// link is reported lost (a partition, or the peer gone).
     #[arg(long, default_value_t = 0.05)]
     pub peer_silence: f64,
-    /// Milliseconds between heartbeats to the peer (the link is heard even when idle).
+    /// Two hosts: milliseconds between heartbeats to the peer (the link is heard even
+    /// when idle).
     #[arg(long, default_value_t = 5)]
     pub heartbeat_ms: u64,
+}
+
+impl LinkArgs {
+    /// The link's timing as the user gave it, refused in one line when it cannot be
+    /// a duration (negative, zero or not a number).
+    pub fn check(&self) -> Result<(), String> {
+        for (flag, seconds) in [
+            ("--peer-timeout", self.peer_timeout),
+            ("--peer-silence", self.peer_silence),
+        ] {
+            if !(seconds.is_finite() && seconds > 0.0 && seconds < 1e9) {
+                return Err(format!(
+                    "{flag} {seconds}: give a positive number of seconds"
+                ));
+            }
+        }
+        if self.heartbeat_ms == 0 {
+            return Err("--heartbeat-ms 0: give at least 1 ms".into());
+        }
+        Ok(())
+    }
 }
 
 /// The bridge of one host of a two-host run.

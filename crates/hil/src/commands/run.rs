@@ -118,15 +118,8 @@ pub struct RunCommand {
     /// (controller, bridge). Both hosts run the same scenario and --run-id.
     #[arg(long, value_enum)]
     pub role: Option<Role>,
-    /// Two hosts: listen for the other host's bridge, e.g. tcp/0.0.0.0:7447.
-    #[arg(long)]
-    pub listen: Option<String>,
-    /// Two hosts: connect to the other host's bridge, e.g. tcp/192.0.2.1:7447.
-    #[arg(long)]
-    pub connect: Option<String>,
-    /// Two hosts: seconds to wait for the other host at start-up.
-    #[arg(long, default_value_t = 60.0)]
-    pub peer_timeout: f64,
+    #[command(flatten)]
+    pub link: runtime::two_host::LinkArgs,
     /// Two hosts: the interface a netdelay fault delays (default: the listen address's).
     #[arg(long)]
     pub net_dev: Option<String>,
@@ -188,16 +181,14 @@ impl RunCommand {
             .map(|f| f.parse::<NetFault>())
             .collect::<Result<_, String>>()
             .map_err(anyhow::Error::msg)?;
-        if self.role.is_none() && (self.listen.is_some() || self.connect.is_some()) {
+        if self.role.is_none() && (self.link.listen.is_some() || self.link.connect.is_some()) {
             anyhow::bail!(
                 "--listen and --connect are for two-host runs: add --role plant or --role controller"
             );
         }
         e.two_host = self.role.map(|role| TwoHostSpec {
             role,
-            listen: self.listen.clone(),
-            connect: self.connect.clone(),
-            peer_timeout: self.peer_timeout,
+            link: self.link.clone(),
             net_dev: self.net_dev.clone(),
         });
         e.knobs = Knobs {
