@@ -12,6 +12,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* Each struct's size, alignment and field offsets are checked at compile time. */
+#define HIL_CHECK_LAYOUT(T, size, align) \
+    static_assert(sizeof(T) == (size) && _Alignof(T) == (align), #T " size or alignment")
+#define HIL_CHECK_OFFSET(T, field, offset) \
+    static_assert(offsetof(T, field) == (offset), #T "." #field " offset")
+
 #define HIL_CONTRACT_VERSION 5u
 #define HIL_MAX_DOF 7
 #define HIL_BATCH 32
@@ -126,14 +132,8 @@ typedef struct hil_cycle_stamps {
     /* The cycle's deadline (0 in lockstep, which has none). */
     uint64_t deadline_ns;
 } hil_cycle_stamps_t;
-static_assert(sizeof(hil_cycle_stamps_t) == 48, "hil_cycle_stamps_t size");
-static_assert(_Alignof(hil_cycle_stamps_t) == 8, "hil_cycle_stamps_t alignment");
-static_assert(offsetof(hil_cycle_stamps_t, tick_ns) == 0, "hil_cycle_stamps_t.tick_ns offset");
-static_assert(offsetof(hil_cycle_stamps_t, state_sent_ns) == 8, "hil_cycle_stamps_t.state_sent_ns offset");
-static_assert(offsetof(hil_cycle_stamps_t, state_received_ns) == 16, "hil_cycle_stamps_t.state_received_ns offset");
-static_assert(offsetof(hil_cycle_stamps_t, torque_sent_ns) == 24, "hil_cycle_stamps_t.torque_sent_ns offset");
-static_assert(offsetof(hil_cycle_stamps_t, torque_seen_ns) == 32, "hil_cycle_stamps_t.torque_seen_ns offset");
-static_assert(offsetof(hil_cycle_stamps_t, deadline_ns) == 40, "hil_cycle_stamps_t.deadline_ns offset");
+HIL_CHECK_LAYOUT(hil_cycle_stamps_t, 48, 8);
+HIL_CHECK_OFFSET(hil_cycle_stamps_t, tick_ns, 0); HIL_CHECK_OFFSET(hil_cycle_stamps_t, state_sent_ns, 8); HIL_CHECK_OFFSET(hil_cycle_stamps_t, state_received_ns, 16); HIL_CHECK_OFFSET(hil_cycle_stamps_t, torque_sent_ns, 24); HIL_CHECK_OFFSET(hil_cycle_stamps_t, torque_seen_ns, 32); HIL_CHECK_OFFSET(hil_cycle_stamps_t, deadline_ns, 40);
 
 /* Measured joint state of cycle `seq`, what a real robot's encoders give (plant -> controller). */
 typedef struct hil_state {
@@ -147,15 +147,8 @@ typedef struct hil_state {
     double q[7];
     double dq[7];
 } hil_state_t;
-static_assert(sizeof(hil_state_t) == 144, "hil_state_t size");
-static_assert(_Alignof(hil_state_t) == 8, "hil_state_t alignment");
-static_assert(offsetof(hil_state_t, seq) == 0, "hil_state_t.seq offset");
-static_assert(offsetof(hil_state_t, stamp_ns) == 8, "hil_state_t.stamp_ns offset");
-static_assert(offsetof(hil_state_t, t) == 16, "hil_state_t.t offset");
-static_assert(offsetof(hil_state_t, dof) == 24, "hil_state_t.dof offset");
-static_assert(offsetof(hil_state_t, flags) == 28, "hil_state_t.flags offset");
-static_assert(offsetof(hil_state_t, q) == 32, "hil_state_t.q offset");
-static_assert(offsetof(hil_state_t, dq) == 88, "hil_state_t.dq offset");
+HIL_CHECK_LAYOUT(hil_state_t, 144, 8);
+HIL_CHECK_OFFSET(hil_state_t, seq, 0); HIL_CHECK_OFFSET(hil_state_t, stamp_ns, 8); HIL_CHECK_OFFSET(hil_state_t, t, 16); HIL_CHECK_OFFSET(hil_state_t, dof, 24); HIL_CHECK_OFFSET(hil_state_t, flags, 28); HIL_CHECK_OFFSET(hil_state_t, q, 32); HIL_CHECK_OFFSET(hil_state_t, dq, 88);
 
 /* Torque command answering state `answers` (controller -> plant). */
 typedef struct hil_torque {
@@ -175,15 +168,8 @@ typedef struct hil_torque {
     uint32_t flags;
     double u[7];
 } hil_torque_t;
-static_assert(sizeof(hil_torque_t) == 96, "hil_torque_t size");
-static_assert(_Alignof(hil_torque_t) == 8, "hil_torque_t alignment");
-static_assert(offsetof(hil_torque_t, answers) == 0, "hil_torque_t.answers offset");
-static_assert(offsetof(hil_torque_t, stamp_ns) == 8, "hil_torque_t.stamp_ns offset");
-static_assert(offsetof(hil_torque_t, received_ns) == 16, "hil_torque_t.received_ns offset");
-static_assert(offsetof(hil_torque_t, controller_id) == 24, "hil_torque_t.controller_id offset");
-static_assert(offsetof(hil_torque_t, dof) == 32, "hil_torque_t.dof offset");
-static_assert(offsetof(hil_torque_t, flags) == 36, "hil_torque_t.flags offset");
-static_assert(offsetof(hil_torque_t, u) == 40, "hil_torque_t.u offset");
+HIL_CHECK_LAYOUT(hil_torque_t, 96, 8);
+HIL_CHECK_OFFSET(hil_torque_t, answers, 0); HIL_CHECK_OFFSET(hil_torque_t, stamp_ns, 8); HIL_CHECK_OFFSET(hil_torque_t, received_ns, 16); HIL_CHECK_OFFSET(hil_torque_t, controller_id, 24); HIL_CHECK_OFFSET(hil_torque_t, dof, 32); HIL_CHECK_OFFSET(hil_torque_t, flags, 36); HIL_CHECK_OFFSET(hil_torque_t, u, 40);
 
 /*
  * Ground truth of cycle `seq` for evaluation only (plant -> monitor). The controller
@@ -212,19 +198,8 @@ typedef struct hil_truth {
      */
     hil_state_t state;
 } hil_truth_t;
-static_assert(sizeof(hil_truth_t) == 400, "hil_truth_t size");
-static_assert(_Alignof(hil_truth_t) == 8, "hil_truth_t alignment");
-static_assert(offsetof(hil_truth_t, seq) == 0, "hil_truth_t.seq offset");
-static_assert(offsetof(hil_truth_t, stamp_ns) == 8, "hil_truth_t.stamp_ns offset");
-static_assert(offsetof(hil_truth_t, t) == 16, "hil_truth_t.t offset");
-static_assert(offsetof(hil_truth_t, dof) == 24, "hil_truth_t.dof offset");
-static_assert(offsetof(hil_truth_t, flags) == 28, "hil_truth_t.flags offset");
-static_assert(offsetof(hil_truth_t, latency_ns) == 32, "hil_truth_t.latency_ns offset");
-static_assert(offsetof(hil_truth_t, stamps) == 40, "hil_truth_t.stamps offset");
-static_assert(offsetof(hil_truth_t, qdd) == 88, "hil_truth_t.qdd offset");
-static_assert(offsetof(hil_truth_t, disturbance) == 144, "hil_truth_t.disturbance offset");
-static_assert(offsetof(hil_truth_t, applied_u) == 200, "hil_truth_t.applied_u offset");
-static_assert(offsetof(hil_truth_t, state) == 256, "hil_truth_t.state offset");
+HIL_CHECK_LAYOUT(hil_truth_t, 400, 8);
+HIL_CHECK_OFFSET(hil_truth_t, seq, 0); HIL_CHECK_OFFSET(hil_truth_t, stamp_ns, 8); HIL_CHECK_OFFSET(hil_truth_t, t, 16); HIL_CHECK_OFFSET(hil_truth_t, dof, 24); HIL_CHECK_OFFSET(hil_truth_t, flags, 28); HIL_CHECK_OFFSET(hil_truth_t, latency_ns, 32); HIL_CHECK_OFFSET(hil_truth_t, stamps, 40); HIL_CHECK_OFFSET(hil_truth_t, qdd, 88); HIL_CHECK_OFFSET(hil_truth_t, disturbance, 144); HIL_CHECK_OFFSET(hil_truth_t, applied_u, 200); HIL_CHECK_OFFSET(hil_truth_t, state, 256);
 
 /* Controller telemetry answering state `seq` (controller -> monitor). */
 typedef struct hil_telemetry {
@@ -249,21 +224,8 @@ typedef struct hil_telemetry {
     double nominal_acc[7];
     double u[7];
 } hil_telemetry_t;
-static_assert(sizeof(hil_telemetry_t) == 384, "hil_telemetry_t size");
-static_assert(_Alignof(hil_telemetry_t) == 8, "hil_telemetry_t alignment");
-static_assert(offsetof(hil_telemetry_t, seq) == 0, "hil_telemetry_t.seq offset");
-static_assert(offsetof(hil_telemetry_t, stamp_ns) == 8, "hil_telemetry_t.stamp_ns offset");
-static_assert(offsetof(hil_telemetry_t, t) == 16, "hil_telemetry_t.t offset");
-static_assert(offsetof(hil_telemetry_t, count) == 24, "hil_telemetry_t.count offset");
-static_assert(offsetof(hil_telemetry_t, controller_id) == 32, "hil_telemetry_t.controller_id offset");
-static_assert(offsetof(hil_telemetry_t, dof) == 40, "hil_telemetry_t.dof offset");
-static_assert(offsetof(hil_telemetry_t, _reserved) == 44, "hil_telemetry_t._reserved offset");
-static_assert(offsetof(hil_telemetry_t, qd) == 48, "hil_telemetry_t.qd offset");
-static_assert(offsetof(hil_telemetry_t, e1) == 104, "hil_telemetry_t.e1 offset");
-static_assert(offsetof(hil_telemetry_t, dhat) == 160, "hil_telemetry_t.dhat offset");
-static_assert(offsetof(hil_telemetry_t, xhat) == 216, "hil_telemetry_t.xhat offset");
-static_assert(offsetof(hil_telemetry_t, nominal_acc) == 272, "hil_telemetry_t.nominal_acc offset");
-static_assert(offsetof(hil_telemetry_t, u) == 328, "hil_telemetry_t.u offset");
+HIL_CHECK_LAYOUT(hil_telemetry_t, 384, 8);
+HIL_CHECK_OFFSET(hil_telemetry_t, seq, 0); HIL_CHECK_OFFSET(hil_telemetry_t, stamp_ns, 8); HIL_CHECK_OFFSET(hil_telemetry_t, t, 16); HIL_CHECK_OFFSET(hil_telemetry_t, count, 24); HIL_CHECK_OFFSET(hil_telemetry_t, controller_id, 32); HIL_CHECK_OFFSET(hil_telemetry_t, dof, 40); HIL_CHECK_OFFSET(hil_telemetry_t, _reserved, 44); HIL_CHECK_OFFSET(hil_telemetry_t, qd, 48); HIL_CHECK_OFFSET(hil_telemetry_t, e1, 104); HIL_CHECK_OFFSET(hil_telemetry_t, dhat, 160); HIL_CHECK_OFFSET(hil_telemetry_t, xhat, 216); HIL_CHECK_OFFSET(hil_telemetry_t, nominal_acc, 272); HIL_CHECK_OFFSET(hil_telemetry_t, u, 328);
 
 /* Truths of up to [`BATCH`] cycles (plant -> monitor, lockstep). */
 typedef struct hil_truth_batch {
@@ -272,11 +234,8 @@ typedef struct hil_truth_batch {
     uint32_t _reserved;
     hil_truth_t items[32];
 } hil_truth_batch_t;
-static_assert(sizeof(hil_truth_batch_t) == 12808, "hil_truth_batch_t size");
-static_assert(_Alignof(hil_truth_batch_t) == 8, "hil_truth_batch_t alignment");
-static_assert(offsetof(hil_truth_batch_t, len) == 0, "hil_truth_batch_t.len offset");
-static_assert(offsetof(hil_truth_batch_t, _reserved) == 4, "hil_truth_batch_t._reserved offset");
-static_assert(offsetof(hil_truth_batch_t, items) == 8, "hil_truth_batch_t.items offset");
+HIL_CHECK_LAYOUT(hil_truth_batch_t, 12808, 8);
+HIL_CHECK_OFFSET(hil_truth_batch_t, len, 0); HIL_CHECK_OFFSET(hil_truth_batch_t, _reserved, 4); HIL_CHECK_OFFSET(hil_truth_batch_t, items, 8);
 
 /* Telemetry of up to [`BATCH`] cycles (controller -> monitor, lockstep). */
 typedef struct hil_telemetry_batch {
@@ -285,11 +244,8 @@ typedef struct hil_telemetry_batch {
     uint32_t _reserved;
     hil_telemetry_t items[32];
 } hil_telemetry_batch_t;
-static_assert(sizeof(hil_telemetry_batch_t) == 12296, "hil_telemetry_batch_t size");
-static_assert(_Alignof(hil_telemetry_batch_t) == 8, "hil_telemetry_batch_t alignment");
-static_assert(offsetof(hil_telemetry_batch_t, len) == 0, "hil_telemetry_batch_t.len offset");
-static_assert(offsetof(hil_telemetry_batch_t, _reserved) == 4, "hil_telemetry_batch_t._reserved offset");
-static_assert(offsetof(hil_telemetry_batch_t, items) == 8, "hil_telemetry_batch_t.items offset");
+HIL_CHECK_LAYOUT(hil_telemetry_batch_t, 12296, 8);
+HIL_CHECK_OFFSET(hil_telemetry_batch_t, len, 0); HIL_CHECK_OFFSET(hil_telemetry_batch_t, _reserved, 4); HIL_CHECK_OFFSET(hil_telemetry_batch_t, items, 8);
 
 /*
  * Something worth recording that is not a per-cycle sample: plant safety reactions,
@@ -307,14 +263,8 @@ typedef struct hil_event {
     /* Kind-specific number (e.g. a count, a pid, a duration in ns). */
     uint64_t value;
 } hil_event_t;
-static_assert(sizeof(hil_event_t) == 40, "hil_event_t size");
-static_assert(_Alignof(hil_event_t) == 8, "hil_event_t alignment");
-static_assert(offsetof(hil_event_t, seq) == 0, "hil_event_t.seq offset");
-static_assert(offsetof(hil_event_t, stamp_ns) == 8, "hil_event_t.stamp_ns offset");
-static_assert(offsetof(hil_event_t, t) == 16, "hil_event_t.t offset");
-static_assert(offsetof(hil_event_t, kind) == 24, "hil_event_t.kind offset");
-static_assert(offsetof(hil_event_t, source) == 28, "hil_event_t.source offset");
-static_assert(offsetof(hil_event_t, value) == 32, "hil_event_t.value offset");
+HIL_CHECK_LAYOUT(hil_event_t, 40, 8);
+HIL_CHECK_OFFSET(hil_event_t, seq, 0); HIL_CHECK_OFFSET(hil_event_t, stamp_ns, 8); HIL_CHECK_OFFSET(hil_event_t, t, 16); HIL_CHECK_OFFSET(hil_event_t, kind, 24); HIL_CHECK_OFFSET(hil_event_t, source, 28); HIL_CHECK_OFFSET(hil_event_t, value, 32);
 
 /* Start-up and liveness announcements on the `control` service. */
 typedef struct hil_announce {
@@ -330,14 +280,7 @@ typedef struct hil_announce {
     /* For `RunEnd`: the last cycle the plant ran. */
     uint64_t cycles;
 } hil_announce_t;
-static_assert(sizeof(hil_announce_t) == 40, "hil_announce_t size");
-static_assert(_Alignof(hil_announce_t) == 8, "hil_announce_t alignment");
-static_assert(offsetof(hil_announce_t, process) == 0, "hil_announce_t.process offset");
-static_assert(offsetof(hil_announce_t, kind) == 4, "hil_announce_t.kind offset");
-static_assert(offsetof(hil_announce_t, pid) == 8, "hil_announce_t.pid offset");
-static_assert(offsetof(hil_announce_t, contract) == 12, "hil_announce_t.contract offset");
-static_assert(offsetof(hil_announce_t, instance_id) == 16, "hil_announce_t.instance_id offset");
-static_assert(offsetof(hil_announce_t, stamp_ns) == 24, "hil_announce_t.stamp_ns offset");
-static_assert(offsetof(hil_announce_t, cycles) == 32, "hil_announce_t.cycles offset");
+HIL_CHECK_LAYOUT(hil_announce_t, 40, 8);
+HIL_CHECK_OFFSET(hil_announce_t, process, 0); HIL_CHECK_OFFSET(hil_announce_t, kind, 4); HIL_CHECK_OFFSET(hil_announce_t, pid, 8); HIL_CHECK_OFFSET(hil_announce_t, contract, 12); HIL_CHECK_OFFSET(hil_announce_t, instance_id, 16); HIL_CHECK_OFFSET(hil_announce_t, stamp_ns, 24); HIL_CHECK_OFFSET(hil_announce_t, cycles, 32);
 
 #endif /* HIL_CONTRACT_H */

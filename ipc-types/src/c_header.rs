@@ -95,24 +95,14 @@ pub fn render_struct(t: &TypeLayout) -> String {
         let _ = writeln!(out, "    {} {}{array};", c_type(f.ty), f.name);
     }
     let _ = writeln!(out, "}} {name};");
-    let _ = writeln!(
-        out,
-        "static_assert(sizeof({name}) == {}, \"{name} size\");",
-        t.size
-    );
-    let _ = writeln!(
-        out,
-        "static_assert(_Alignof({name}) == {}, \"{name} alignment\");",
-        t.align
-    );
-    for f in &t.fields {
-        let _ = writeln!(
-            out,
-            "static_assert(offsetof({name}, {field}) == {offset}, \"{name}.{field} offset\");",
-            field = f.name,
-            offset = f.offset
-        );
-    }
+    let _ = writeln!(out, "HIL_CHECK_LAYOUT({name}, {}, {});", t.size, t.align);
+    // The fields' offsets on one line: one check per field, no page of repeated lines.
+    let offsets: Vec<String> = t
+        .fields
+        .iter()
+        .map(|f| format!("HIL_CHECK_OFFSET({name}, {}, {});", f.name, f.offset))
+        .collect();
+    let _ = writeln!(out, "{}", offsets.join(" "));
     out
 }
 
@@ -135,6 +125,13 @@ pub fn render(c: &Contract) -> String {
     );
     out.push_str("#ifndef HIL_CONTRACT_H\n#define HIL_CONTRACT_H\n\n");
     out.push_str("#include <assert.h>\n#include <stddef.h>\n#include <stdint.h>\n\n");
+    out.push_str(
+        "/* Each struct's size, alignment and field offsets are checked at compile time. */\n\
+         #define HIL_CHECK_LAYOUT(T, size, align) \\\n    \
+         static_assert(sizeof(T) == (size) && _Alignof(T) == (align), #T \" size or alignment\")\n\
+         #define HIL_CHECK_OFFSET(T, field, offset) \\\n    \
+         static_assert(offsetof(T, field) == (offset), #T \".\" #field \" offset\")\n\n",
+    );
     let s = &c.services;
     let define = |out: &mut String, name: &str, value: String| {
         let _ = writeln!(out, "#define HIL_{name} {value}");

@@ -94,12 +94,12 @@ fn the_c_header_has_the_added_field_and_pins_its_offset() {
     let offset = offset_of!(SampleV2, gain);
     assert!(
         new.contains(&format!(
-            "static_assert(offsetof(hil_sample_v2_t, gain) == {offset}, \"hil_sample_v2_t.gain offset\");"
+            "HIL_CHECK_OFFSET(hil_sample_v2_t, gain, {offset});"
         )),
         "{new}"
     );
     assert!(new.contains(&format!(
-        "static_assert(sizeof(hil_sample_v2_t) == {}, ",
+        "HIL_CHECK_LAYOUT(hil_sample_v2_t, {}, ",
         size_of::<SampleV2>()
     )));
 }
