@@ -8,9 +8,9 @@
 //! gains), never the true plant; the one exception is [`conditions`], a load-time sanity
 //! check that reads the disturbance signal to estimate a gain bound.
 
-pub mod bench;
 pub mod conditions;
 mod controller;
+pub mod cost;
 pub mod cycle;
 pub mod gains;
 pub mod law;

@@ -12,7 +12,7 @@ fn main() {
         .unwrap_or(20_000);
     match dynamics::urdf::load_file(&path) {
         Ok(loaded) => {
-            let t = dynamics::bench::measure(&loaded.robot, batches);
+            let t = dynamics::cost::measure(&loaded.robot, batches);
             println!(
                 "{}",
                 serde_json::to_string_pretty(&t).expect("serialisable")

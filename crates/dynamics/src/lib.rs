@@ -25,7 +25,7 @@
 
 pub mod alloc_count;
 pub mod analytic;
-pub mod bench;
+pub mod cost;
 mod joint;
 mod linalg;
 mod model;

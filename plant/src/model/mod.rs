@@ -2,7 +2,7 @@
 //! the models of the `dynamics` crate, solved for the joint acceleration under the total
 //! generalized torque `tau = u + d(t)`.
 
-pub mod bench;
+pub mod cost;
 
 pub use dynamics::{Dynamics, OneLink, TwoLink};
 

@@ -14,7 +14,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use dynamics::bench::Timing;
+use dynamics::cost::Timing;
 use dynamics::{JointKind, MAX_DOF};
 use std::path::PathBuf;
 
@@ -201,25 +201,25 @@ pub struct ScenarioTimes {
     pub rate_hz: f64,
     pub substeps: u32,
     pub controller: String,
-    /// `plant::model::bench::plant_period`: one control period of the plant.
+    /// `plant::model::cost::plant_period`: one control period of the plant.
     pub plant_period: Timing,
-    /// `controller::bench::controller_step`: one controller sample.
+    /// `controller::cost::controller_step`: one controller sample.
     pub controller_step: Timing,
     /// The in-process runner (`runner::inprocess::run`) over the whole scenario.
     pub in_process_cycles_per_s: f64,
     /// `1e9 / (plant median + controller median)`: the fastest rate at which both steps
     /// fit one period, without IPC or waiting (Hz).
     pub compute_bound_rate_hz: f64,
-    /// For URDF plants, `dynamics::bench::measure` on the plant's chain.
-    pub algorithms: Option<dynamics::bench::AlgorithmTimes>,
+    /// For URDF plants, `dynamics::cost::measure` on the plant's chain.
+    pub algorithms: Option<dynamics::cost::AlgorithmTimes>,
 }
 
 fn bench_scenario(s: &scenario::Scenario, name: &str) -> Result<ScenarioTimes> {
-    let plant_period = plant::model::bench::plant_period(s, SAMPLES);
-    let controller_step = controller::bench::controller_step(s, name, SAMPLES)?;
+    let plant_period = plant::model::cost::plant_period(s, SAMPLES);
+    let controller_step = controller::cost::controller_step(s, name, SAMPLES)?;
     let run = runner::inprocess::run(s, name, monitor::RecordsKept::ForFigures)?;
     let algorithms = match &s.plant.model {
-        scenario::ModelConfig::Urdf(u) => Some(dynamics::bench::measure(&u.robot(), SAMPLES)),
+        scenario::ModelConfig::Urdf(u) => Some(dynamics::cost::measure(&u.robot(), SAMPLES)),
         _ => None,
     };
     Ok(ScenarioTimes {

@@ -1,15 +1,15 @@
-//! Timing of one controller step (a benchmark, not a test: nothing asserts a time).
-//! `hil model --bench` prints it beside the plant's period.
+//! The cost of one controller step, a product figure: `hil model --bench` prints it
+//! beside the plant's period (nothing asserts a time).
 
 use crate::registry::ControllerError;
 use crate::{Controller, MAX_DOF, Reference};
-use dynamics::bench::Timing;
+use dynamics::cost::Timing;
 use scenario::Scenario;
 use std::hint::black_box;
 use std::time::Instant;
 
 /// `Controller::step` (reference, nominal model, law and observer for one sample) of
-/// controller `name` on the scenario, timed call by call (the clock read, ~25 ns,
+/// controller `name` on the scenario, timed call by call (the clock read
 /// included) over `samples` consecutive samples, at measured states near the reference
 /// (within 0.05 rad and 0.2 rad/s, varied deterministically).
 pub fn controller_step(
@@ -20,7 +20,7 @@ pub fn controller_step(
     let mut c = Controller::from_scenario(scenario, name)?;
     let reference = Reference::new(&scenario.controller.reference);
     let dof = c.dof();
-    let noise = dynamics::bench::states(dof, 256);
+    let noise = dynamics::cost::states(dof, 256);
     let h = scenario.period_s();
     let mut ns = Vec::with_capacity(samples);
     for k in 0..samples + 256 {

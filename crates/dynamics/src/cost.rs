@@ -1,12 +1,12 @@
-//! Timing of the algorithms on one chain (a benchmark, not a test: nothing here asserts a
-//! time). Each figure is per call: calls are timed in batches of [`BATCH`] on a fixed,
+//! The cost of the algorithms on one chain, a product figure of `hil model --bench`
+//! (nothing here asserts a time). Each figure is per call: calls are timed in batches of [`BATCH`] on a fixed,
 //! varied set of states, and the median and 99th percentile are taken over the batches.
 
 use crate::robot::{Joints, MAX_DOF, Robot};
 use std::hint::black_box;
 use std::time::Instant;
 
-/// Calls per timed batch (amortises the clock read, ~20-30 ns, to under 1 %).
+/// Calls per timed batch (amortises the clock read over many calls).
 pub const BATCH: usize = 16;
 
 /// Median and 99th percentile of one operation, in nanoseconds per call.

@@ -1,21 +1,21 @@
-//! Timing of one plant control period (a benchmark, not a test: nothing asserts a time).
-//! `hil model --bench` prints it beside the controller's step.
+//! The cost of one plant control period, a product figure: `hil model --bench` prints it
+//! beside the controller's step (nothing asserts a time).
 
 use crate::{MAX_DOF, Plant};
-use dynamics::bench::Timing;
+use dynamics::cost::Timing;
 use scenario::Scenario;
 use std::hint::black_box;
 use std::time::Instant;
 
 /// `Plant::step_period` (one control period: `substeps` RK4 steps, the disturbance
 /// sampled at the stage times) of the scenario's plant, timed call by call (the clock
-/// read, ~25 ns, included) from `samples` varied states: positions within 1 rad of the
+/// read included) from `samples` varied states: positions within 1 rad of the
 /// initial ones, velocities within 1 rad/s, torques within a tenth of the limits. The
 /// RK4 cost hardly depends on the state; varying it keeps caches and branches honest.
 pub fn plant_period(scenario: &Scenario, samples: usize) -> Timing {
     let mut plant = Plant::from_scenario(scenario);
     let dof = plant.dof();
-    let states = dynamics::bench::states(dof, 256);
+    let states = dynamics::cost::states(dof, 256);
     let (q0, limit) = (*plant.q(), *plant.torque_limit());
     let mut ns = Vec::with_capacity(samples);
     for k in 0..samples + 256 {
