@@ -5,7 +5,8 @@
 pub const MAX_RUN_ID_LEN: usize = 48;
 
 /// Samples the monitor's subscribers can queue. At 10 kHz that is 1.6 s of slack, far
-/// above the 5-10 ms drain gaps measured on a loaded 2-core machine.
+/// above the monitor's drain gaps on a loaded 2-core machine (docs/REALTIME.md, "Costs
+/// behind the defaults").
 pub const MONITOR_BUFFER: usize = 16_384;
 /// Batches the monitor's batch subscribers can queue: the same cycles as
 /// [`MONITOR_BUFFER`], [`crate::messages::BATCH`] to a sample.

@@ -38,8 +38,8 @@ fn undamped_one_link_conserves_energy_over_20_s_at_1_khz() {
     let s = conservative_one_link(1.0);
     assert_eq!(s.run.duration_s, 20.0);
     assert_eq!(s.run.rate_hz, 1000.0);
-    // RK4's energy error scales as (h w)^4 with h w ~ 2e-3 here (measured ~6e-14 over
-    // 20 s); 1e-8 is the required bound, far above that yet below what a wrong-stage or
+    // RK4's energy error scales as (h w)^4 with h w ~ 2e-3 here (the test prints it);
+    // 1e-8 is the required bound, far above that yet below what a wrong-stage or
     // lower-order defect gives.
     let drift = energy_drift(&s, s.cycles());
     println!("one-link relative energy drift over 20 s: {drift:e}");
@@ -77,7 +77,7 @@ fn frictionless_two_link_conserves_energy_with_gravity_to_integrator_accuracy() 
         "relative energy drift {d1:e} (1 substep), {d4:e} (4)"
     );
     // A wrong C or G leaves a drift that does not shrink with the step; RK4's shrinks
-    // ~16x per halving (measured ~30x and ~17x here, as the chaotic path shifts).
+    // ~16x per halving (the ratios printed above vary as the chaotic path shifts).
     assert!(
         d1 / d2 > 8.0 && d2 / d4 > 8.0,
         "drift does not converge: {d1:e} {d2:e} {d4:e}"

@@ -238,22 +238,17 @@ fn timing(summary: &Value) -> (u64, f64, f64) {
 #[test]
 fn real_time_at_1_khz_over_the_veth_for_20_s() {
     let _rt = realtime_lock();
-    let RealTimeRun {
-        hosts,
-        plant,
-        controller: _,
-        summary,
-    } = real_time_run("realtime", "tcp", 1000, "20", &[]);
-    assert_eq!(summary["cycles"], 20_000);
-    let (misses, p50, p99) = timing(&summary);
-    let recs = records(plant.path());
+    let run = real_time_run("realtime", "tcp", 1000, "20", &[]);
+    assert_eq!(run.summary["cycles"], 20_000);
+    let (misses, p50, p99) = timing(&run.summary);
+    let recs = records(run.plant.path());
     let (missing, late, stale) = classify(&recs);
-    let network = &summary["network"];
+    let network = &run.summary["network"];
     eprintln!(
         "cross-namespace loop, 1 kHz, 20 s: latency p50 {p50:.1} us, p99 {p99:.1} us, \
          p99.9 {} us; {misses} misses ({missing} without a torque, {late} late, {stale} stale); \
          network p50 {} us, p99 {} us, share of p50 {}",
-        summary["timing"]["latency_us"]["p999"],
+        run.summary["timing"]["latency_us"]["p999"],
         network["network_us"]["p50"],
         network["network_us"]["p99"],
         network["share_of_latency_p50"]
@@ -272,9 +267,9 @@ fn real_time_at_1_khz_over_the_veth_for_20_s() {
         net_p50 > 0.0 && net_p50 < p50,
         "network {net_p50} us, loop {p50} us"
     );
-    assert!(summary.get("safe_stop_at_end").is_none(), "{summary}");
-    assert_honest(&summary);
-    hosts.assert_nothing_left();
+    assert!(run.summary.get("safe_stop_at_end").is_none(), "{}", run.summary);
+    assert_honest(&run.summary);
+    run.hosts.assert_nothing_left();
 }
 
 fn injected(summary: &Value, action: &str) -> Value {
@@ -311,25 +306,20 @@ fn a_partition_brakes_the_plant_and_the_link_coming_back_rearms_it() {
         text.replace("rearm_on_time = 100", "rearm_on_time = 20"),
     )
     .expect("write the scenario");
-    let RealTimeRun {
-        hosts,
-        plant: _,
-        controller: _,
-        summary,
-    } = real_time_run_of(
+    let run = real_time_run_of(
         "partition",
         &rearm_20.to_string_lossy(),
         "tcp",
         50,
         "16",
-        // At 500 Hz a slow CI host's round trip across the veth (700 us at the median
-        // in one run) leaves the deadline room, so the 20 on-time torques of the re-arm
-        // and the reconvergence after it depend on the partition, not on the host. 50
-        // misses at 500 Hz are 100 ms: the 200 ms partition brakes.
+        // At 500 Hz a slow CI host's round trip across the veth leaves the deadline
+        // room, so the 20 on-time torques of the re-arm and the reconvergence after it
+        // depend on the partition, not on the host. 50 misses at 500 Hz are 100 ms: the
+        // 200 ms partition brakes.
         "500",
         &["--fault", "partition@3:200ms"],
     );
-    let row = injected(&summary, "partition");
+    let row = injected(&run.summary, "partition");
     eprintln!("partition: {row:#}");
     assert_eq!(row["network"]["mechanism"], "nftables");
     assert!(
@@ -356,12 +346,12 @@ fn a_partition_brakes_the_plant_and_the_link_coming_back_rearms_it() {
     assert!(cycle(detected) <= cycle(&row["safe_reaction"]));
     assert!(cycle(&row["network"]["link_restored"]) <= cycle(rearmed));
     assert_eq!(
-        summary["faults"]["reconverged"], true,
+        run.summary["faults"]["reconverged"], true,
         "{}",
-        summary["faults"]
+        run.summary["faults"]
     );
-    assert!(summary.get("safe_stop_at_end").is_none());
-    hosts.assert_nothing_left();
+    assert!(run.summary.get("safe_stop_at_end").is_none());
+    run.hosts.assert_nothing_left();
 }
 
 /// 300 us of added delay on the plant's host for 3 s: the latency of those cycles rises
@@ -369,12 +359,7 @@ fn a_partition_brakes_the_plant_and_the_link_coming_back_rearms_it() {
 #[test]
 fn added_delay_raises_the_latency_and_counts_in_the_network_share() {
     let _rt = realtime_lock();
-    let RealTimeRun {
-        hosts,
-        plant,
-        controller: _,
-        summary,
-    } = real_time_run(
+    let run = real_time_run(
         "delay",
         "tcp",
         // A test of the latency a delay adds, not of the brake: a slow host whose round
@@ -384,8 +369,8 @@ fn added_delay_raises_the_latency_and_counts_in_the_network_share() {
         "8",
         &["--fault", "netdelay@3:3:300us"],
     );
-    let row = injected(&summary, "netdelay");
-    let recs = records(plant.path());
+    let row = injected(&run.summary, "netdelay");
+    let recs = records(run.plant.path());
     let median = |from: f64, to: f64| {
         let mut l: Vec<u64> = recs
             .iter()
@@ -396,15 +381,15 @@ fn added_delay_raises_the_latency_and_counts_in_the_network_share() {
         l[l.len() / 2] as f64 / 1e3
     };
     let (before, during) = (median(1.0, 3.0), median(3.2, 5.8));
-    let network = &summary["network"]["network_us"];
+    let network = &run.summary["network"]["network_us"];
     eprintln!(
         "netdelay 300 us ({}): latency p50 {before:.1} us before, {during:.1} us during; network {network}",
         row["network"]["mechanism"]
     );
     // Every delayed frame waits the delay out, so the median round trip cannot fall
-    // below it. It rises by less than the delay above what it was (194 us in one run
-    // here): the bridge ends each hold spinning, awake, and the hops after it no longer
-    // pay the event wake-ups a sleeping bridge pays.
+    // below it. It rises by less than the delay above what it was: the bridge ends
+    // each hold spinning, awake, and the hops after it no longer pay the event wake-ups
+    // a sleeping bridge pays.
     assert!(
         during >= 300.0 && during - before > 100.0,
         "a 300 us delay must show: {before:.1} -> {during:.1} us"
@@ -416,9 +401,9 @@ fn added_delay_raises_the_latency_and_counts_in_the_network_share() {
     );
     assert!(n99 - n50 > 200.0, "network share {network}");
     // The held frames' stamps still land in order on the plant's clock.
-    assert_honest(&summary);
+    assert_honest(&run.summary);
     assert_eq!(row["detection_required"], false);
-    hosts.assert_nothing_left();
+    run.hosts.assert_nothing_left();
 }
 
 /// 1 % loss both ways over UDP for 4 s: every state or torque the network lost is a
@@ -428,19 +413,14 @@ fn one_percent_loss_is_counted_as_misses_and_nothing_hangs() {
     // Lost torques come one or two in a row; a host stall of 100 ms (seen once on this
     // VM, the plant itself late at its ticks) must not brake a test about the network.
     let _rt = realtime_lock();
-    let RealTimeRun {
-        hosts,
-        plant,
-        controller,
-        summary,
-    } = real_time_run("loss", "udp", 1000, "8", &["--fault", "netloss@2:4:1%"]);
-    let (misses, _, _) = timing(&summary);
-    let bp = read_json(&plant.path().join("bridge_plant.json"));
-    let bc = read_json(&controller.path().join("bridge_controller.json"));
+    let run = real_time_run("loss", "udp", 1000, "8", &["--fault", "netloss@2:4:1%"]);
+    let (misses, _, _) = timing(&run.summary);
+    let bp = read_json(&run.plant.path().join("bridge_plant.json"));
+    let bc = read_json(&run.controller.path().join("bridge_controller.json"));
     let n = |v: &Value| v.as_u64().unwrap();
     let lost_states = n(&bp["sent"]["state"]) - n(&bc["received"]["state"]);
     let lost_torques = n(&bc["sent"]["torque"]) - n(&bp["received"]["torque"]);
-    let row = injected(&summary, "netloss");
+    let row = injected(&run.summary, "netloss");
     eprintln!(
         "1 % loss: {lost_states} states and {lost_torques} torques lost, {misses} misses; kernel dropped {} in, {} out",
         row["network"]["dropped_in"], row["network"]["dropped_out"]
@@ -452,8 +432,8 @@ fn one_percent_loss_is_counted_as_misses_and_nothing_hangs() {
         misses >= lost_states + lost_torques,
         "{misses} misses for {lost_states} + {lost_torques} lost"
     );
-    assert!(summary.get("safe_stop_at_end").is_none(), "{summary}");
-    hosts.assert_nothing_left();
+    assert!(run.summary.get("safe_stop_at_end").is_none(), "{}", run.summary);
+    run.hosts.assert_nothing_left();
 }
 
 /// SIGKILL of the controller host's bridge in the middle of a run: that host's run fails

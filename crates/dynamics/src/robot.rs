@@ -264,8 +264,8 @@ impl Robot {
 
     /// Forward dynamics: `qdd` with `M(q) qdd = tau - h(q, dq) - friction(dq)` for the
     /// applied joint torques `tau` (actuator plus external). Uses the method measured
-    /// faster (docs/DYNAMICS.md): the articulated-body algorithm, 0.85 us against 0.97 us
-    /// for CRBA + Cholesky on the 7-joint arm, 0.24 against 0.26 us on the 2-joint one.
+    /// faster on both shipped arms, the articulated-body algorithm (docs/DYNAMICS.md has
+    /// the figures; `hil model --bench` re-measures them).
     #[inline]
     pub fn forward_dynamics(&self, q: &Joints, dq: &Joints, tau: &Joints) -> Joints {
         self.forward_dynamics_aba(q, dq, tau)

@@ -194,8 +194,8 @@ fn a_mass_only_scale_changes_gravity_in_proportion_but_not_rotational_inertia() 
 }
 
 /// RK4 without damping and torque, from a fast state (the wrist ends up spinning at tens
-/// of rad/s): the energy error is the integrator's, of fourth order in the step. Measured
-/// over 10 s: 1.0e-6 of the energy scale at 1 kHz, 7.6e-8 at 2 kHz (ratio 13). Bounds:
+/// of rad/s): the energy error is the integrator's, of fourth order in the step (the test
+/// prints it at 1 and 2 kHz). Bounds:
 /// 1e-5 at 1 kHz, and halving the step must cut the drift at least 8x, which a model whose
 /// forces do not derive from its energy cannot do (its drift does not vanish with h).
 #[test]
@@ -300,7 +300,7 @@ fn outputs_beyond_dof_are_zero_and_inputs_beyond_dof_are_ignored() {
 fn deterministic_states_cover_all_joints() {
     // The benchmark's states are varied on every joint (a constant state would time a
     // best case).
-    let s = dynamics::bench::states(7, 64);
+    let s = dynamics::cost::states(7, 64);
     for j in 0..7 {
         let spread = s.iter().map(|x| x.0[j]).fold(f64::NEG_INFINITY, f64::max)
             - s.iter().map(|x| x.0[j]).fold(f64::INFINITY, f64::min);

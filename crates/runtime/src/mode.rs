@@ -42,7 +42,8 @@ impl Mode {
 }
 
 /// In lockstep the answer is due at once, so a hybrid wait spins this long before it
-/// sleeps: long enough to ride out the monitor taking the waiter's core (it drains about
-/// a millisecond of cycles at a time; a sleep there costs a kernel wake-up, 20 us, per
-/// cycle that follows it), short enough that a slow or stalled peer lets it sleep.
+/// sleeps: long enough to ride out the monitor taking the waiter's core (it drains a
+/// batch of cycles at a time; a sleep there costs a kernel wake-up per cycle that follows
+/// it, docs/REALTIME.md "Costs behind the defaults"), short enough that a slow or
+/// stalled peer lets it sleep.
 pub const LOCKSTEP_SPIN_NS: u64 = 2_000_000;

@@ -85,10 +85,10 @@ pub fn minimise_timer_slack() -> Result<(), String> {
 }
 
 /// Requests a CPU wake-up latency of at most `us` microseconds from the kernel's PM QoS.
-/// On a VM whose idle vCPUs halt (cpuidle haltpoll with polling off), a timer or
-/// event wake-up measured here costs 60 us at the median and 200 us at p99; with a
-/// request of 0 the idle loop polls and the same wake-up costs 18 us and 46 us
-/// (`clock_nanosleep` oversleep, 2000 samples). The request lasts while the file is open.
+/// On a VM whose idle vCPUs halt (cpuidle haltpoll with polling off), a request of 0
+/// makes the idle loop poll, and timer and event wake-ups several times faster
+/// (docs/REALTIME.md, "Costs behind the defaults"). The request lasts while the file is
+/// open.
 pub fn hold_cpu_dma_latency(us: i32) -> Result<(), String> {
     use std::io::Write;
     static HELD: std::sync::OnceLock<std::fs::File> = std::sync::OnceLock::new();

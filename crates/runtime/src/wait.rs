@@ -1,7 +1,8 @@
 //! How a process waits for the sample it needs next. The choice matters on two cores
 //! shared by three processes: spinning is fastest but starves the third process;
-//! sleeping on an event costs a kernel wake-up (~15-25 us) per hop. `Hybrid` spins
-//! briefly where the sample is expected and sleeps otherwise.
+//! sleeping on an event costs a kernel wake-up per hop (docs/REALTIME.md, "Costs behind
+//! the defaults"). `Hybrid` spins briefly where the sample is expected and sleeps
+//! otherwise.
 
 use crate::clock::now_ns;
 use crate::margin::{GUARD_NS, WakeMargin};
@@ -71,9 +72,9 @@ pub const STALL_NS: u64 = 50_000;
 
 /// How long after sending a sample its sender spins for the reply before it notifies
 /// the wake-up event anyway. A peer that answers in this time was awake and polling, so
-/// the notification (a `sendto` per listener, 1-3 us here, on the critical path of a
-/// loop whose busy-poll round trip is 2.5 us) is skipped; a sleeping peer is woken this
-/// much later than at once.
+/// the notification (a `sendto` per listener, on the critical path and comparable to the
+/// whole busy-poll round trip) is skipped; a sleeping peer is woken this much later
+/// than at once.
 pub const NOTIFY_AFTER_NS: u64 = 10_000;
 
 /// The wake-up a sender owes the peer its sample went to. The sender's next wait pays
