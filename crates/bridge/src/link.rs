@@ -2,7 +2,7 @@
 //! scouting), one publisher per key of the run, the handshake with the peer's bridge,
 //! and the peer watch (heartbeats out, silence in).
 
-use crate::wire::{self, Frame, Hello, Side, WIRE_VERSION};
+use crate::wire::{self, Frame, Hello, Identity, Side, WIRE_VERSION};
 use anyhow::{Result, anyhow, bail};
 use runtime::clock::now_ns;
 use runtime::two_host::{FrameCounts, LinkArgs, key};
@@ -273,38 +273,21 @@ pub fn contract() -> u32 {
         .unwrap_or(ipc_types::CONTRACT_VERSION)
 }
 
-/// What this bridge says in its hello.
-pub struct Identity {
-    pub run_id: String,
-    /// The message contract this bridge speaks: [`ipc_types::CONTRACT_VERSION`], unless
-    /// [`CLAIM_CONTRACT_ENV`] says otherwise (how the tests play an older build).
-    pub contract: u32,
-    pub instance_id: u64,
-    pub mode: u8,
-    pub dof: u32,
-    pub rate_hz: f64,
-    pub cycles: u64,
-}
-
 impl Identity {
+    /// What this bridge says in its hello.
     pub fn hello(&self, heard_peer: bool) -> Hello {
         Hello {
             wire_version: WIRE_VERSION,
-            contract: self.contract,
-            instance_id: self.instance_id,
-            mode: self.mode,
-            dof: self.dof,
-            rate_hz: self.rate_hz,
-            cycles: self.cycles,
             heard_peer,
-            run_id: self.run_id.clone(),
+            identity: self.clone(),
         }
     }
 
     /// Refuses a peer that does not run the same run: contract, encoding, run id, mode
     /// and the scenario's shape must all agree.
-    pub fn check(&self, peer: &Hello) -> Result<()> {
+    pub fn check(&self, hello: &Hello) -> Result<()> {
         let mode = |m: u8| if m == 0 { "lockstep" } else { "realtime" };
+        let peer = &hello.identity;
         if peer.contract != self.contract {
             bail!(
                 "the peer's bridge speaks contract version {}, this one {}: build both hosts from the same version",
@@ -312,10 +295,10 @@ impl Identity {
                 self.contract
             );
         }
-        if peer.wire_version != WIRE_VERSION {
+        if hello.wire_version != WIRE_VERSION {
             bail!(
                 "the peer's bridge uses wire version {}, this one {}",
-                peer.wire_version,
+                hello.wire_version,
                 WIRE_VERSION
             );
         }
@@ -434,33 +417,30 @@ mod tests {
     fn a_peer_of_another_contract_run_or_scenario_is_refused_in_one_line() {
         let me = me();
         assert!(me.check(&me.hello(false)).is_ok());
-        let older = Hello {
+        let older = Identity {
             contract: ipc_types::CONTRACT_VERSION - 1,
-            ..me.hello(false)
-        };
+            ..me()
+        }
+        .hello(false);
         let err = me.check(&older).unwrap_err().to_string();
         assert!(err.contains("contract version"), "{err}");
         assert_eq!(err.lines().count(), 1);
         for (peer, needle) in [
             (
-                Hello {
+                Identity {
                     run_id: "r2".into(),
-                    ..me.hello(false)
-                },
+                    ..me()
+                }
+                .hello(false),
                 "of run",
             ),
+            (Identity { mode: 0, ..me() }.hello(false), "--mode"),
             (
-                Hello {
-                    mode: 0,
-                    ..me.hello(false)
-                },
-                "--mode",
-            ),
-            (
-                Hello {
+                Identity {
                     rate_hz: 500.0,
-                    ..me.hello(false)
-                },
+                    ..me()
+                }
+                .hello(false),
                 "same scenario",
             ),
             (

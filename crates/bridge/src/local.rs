@@ -27,16 +27,18 @@ pub struct Crossings {
     slots: Vec<(AtomicU64, AtomicU64)>,
 }
 
-impl Crossings {
-    const SLOTS: usize = 4096;
-
-    pub fn new() -> Crossings {
+impl Default for Crossings {
+    fn default() -> Crossings {
         Crossings {
             slots: (0..Self::SLOTS)
                 .map(|_| (AtomicU64::new(0), AtomicU64::new(0)))
                 .collect(),
         }
     }
+}
+
+impl Crossings {
+    const SLOTS: usize = 4096;
 
     pub fn put(&self, seq: u64, at_ns: u64) {
         let (tag, at) = &self.slots[seq as usize % Self::SLOTS];

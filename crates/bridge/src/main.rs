@@ -7,9 +7,11 @@
 
 mod controller_side;
 mod delay;
+mod inbound;
 mod link;
 mod local;
 mod plant_side;
+mod side;
 mod wire;
 
 use anyhow::{Result, bail};
@@ -18,6 +20,7 @@ use runtime::cli::{Mode, run_main};
 use runtime::clock::{now_ns, process_cpu_ns};
 use runtime::two_host::{BridgeArgs, BridgeReport, Role, check_endpoint};
 use std::process::ExitCode;
+use std::sync::atomic::Ordering;
 
 fn main() -> ExitCode {
     // zenoh's own warnings and errors (a closed transport, a refused link) go to the
@@ -57,7 +60,7 @@ fn run(args: BridgeArgs) -> Result<()> {
             "hil-bridge",
         );
     }
-    let me = link::Identity {
+    let me = wire::Identity {
         run_id: args.run.run_id.clone(),
         contract: link::contract(),
         instance_id: runtime::link::instance_id(),
@@ -67,40 +70,26 @@ fn run(args: BridgeArgs) -> Result<()> {
         cycles: scenario.cycles(),
     };
     let (cpu0, wall0) = (process_cpu_ns(), now_ns());
-    let (wire_sent, send_errors, watch, events, network) = match args.role {
-        Role::Plant => {
-            let o = plant_side::run(&args, me, delays)?;
-            (
-                o.wire.sent(),
-                o.wire.send_errors.into_inner(),
-                o.watch,
-                o.events,
-                o.network,
-            )
-        }
-        Role::Controller => {
-            let o = controller_side::run(&args, me, delays)?;
-            (
-                o.wire.sent(),
-                o.wire
-                    .send_errors
-                    .load(std::sync::atomic::Ordering::Relaxed),
-                o.watch,
-                o.events,
-                None,
-            )
-        }
+    let outcome = match args.role {
+        Role::Plant => side::run(plant_side::PlantSide::new(), &args, &endpoint, me, delays)?,
+        Role::Controller => side::run(
+            controller_side::ControllerSide::default(),
+            &args,
+            &endpoint,
+            me,
+            delays,
+        )?,
     };
     let wall_ns = now_ns().saturating_sub(wall0).max(1);
     let report = BridgeReport {
         role: args.role,
         endpoint,
-        sent: wire_sent,
-        received: watch.received.get(),
-        send_errors,
-        decode_errors: watch.decode_errors.into_inner(),
-        network,
-        events,
+        sent: outcome.wire.sent(),
+        received: outcome.watch.received.get(),
+        send_errors: outcome.wire.send_errors.load(Ordering::Relaxed),
+        decode_errors: outcome.watch.decode_errors.into_inner(),
+        network: outcome.network,
+        events: outcome.events,
         cpu_share: (process_cpu_ns() - cpu0) as f64 / wall_ns as f64,
         wall_s: wall_ns as f64 * 1e-9,
     };

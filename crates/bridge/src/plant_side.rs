@@ -9,32 +9,18 @@
 //! bridge to its torque's arrival back, minus the controller host's residence, which
 //! the torque frame carries (each side measures on its own clock).
 
-use crate::link::{self, Identity, PeerWatch, Wire};
-use crate::local::{self, BridgeEvents, Crossings, Ts};
+use crate::link::Wire;
+use crate::local::{BridgeEvents, Crossings};
+use crate::side::{Progress, Spec};
 use crate::wire::{Frame, NO_RESIDENCE, Side};
 use anyhow::{Result, bail};
 use hdrhistogram::Histogram;
-use iceoryx2::port::notifier::Notifier;
-use ipc_types::messages::{Announce, AnnounceKind, Event, EventKind, Process, State};
-use ipc_types::services::{CONTROL_HISTORY, MONITOR_BUFFER, Wake};
-use runtime::clock::now_ns;
-use runtime::link::{Link, Pub, Sub, publish, receive};
-use runtime::namespace::PeerState;
+use ipc_types::messages::{Announce, AnnounceKind, Process, State, Torque};
 use runtime::timing::LatencyUs;
-use runtime::two_host::{BridgeArgs, NetworkShare};
-use runtime::wait::{WaitOutcome, WaitStrategy, Waiter};
+use runtime::two_host::NetworkShare;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
-
-/// What the plant's host receives from the controller's, published here.
-struct Local {
-    torque: Pub<ipc_types::messages::Torque, Ts>,
-    telemetry: Pub<ipc_types::messages::Telemetry, Ts>,
-    control: Pub<Announce, Ts>,
-    events: Pub<Event, Ts>,
-    torque_ready: Notifier<Ts>,
-}
 
 /// Three histograms of a cycle's crossing, in ns.
 struct Share {
@@ -43,46 +29,63 @@ struct Share {
     network: Histogram<u64>,
 }
 
-/// The receiving half: runs in zenoh's thread, one frame at a time.
-struct Inbound {
-    watch: PeerWatch,
-    local: OnceLock<Local>,
-    /// Frames that arrived before the local ports existed, published when they do.
-    pending: Mutex<Vec<Frame>>,
+pub struct PlantSide {
     departures: Crossings,
     share: Mutex<Share>,
     controller_hello: AtomicBool,
     controller_goodbye: AtomicBool,
-    events: OnceLock<Arc<BridgeEvents>>,
 }
 
-impl Inbound {
-    fn on_bytes(&self, bytes: &[u8]) {
-        let Some(link::Arrived {
-            arrival_ns: arrival,
-            frame,
-            restored_after_ns,
-        }) = self.watch.arrive(bytes, Side::Plant)
-        else {
-            return;
-        };
-        if let Some(silence) = restored_after_ns
-            && let Some(events) = self.events.get()
-        {
-            events.raise(EventKind::PeerBridgeRestored, silence);
+impl PlantSide {
+    pub fn new() -> PlantSide {
+        let histogram = || Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("bounds");
+        PlantSide {
+            departures: Crossings::default(),
+            share: Mutex::new(Share {
+                round_trip: histogram(),
+                controller_host: histogram(),
+                network: histogram(),
+            }),
+            controller_hello: AtomicBool::new(false),
+            controller_goodbye: AtomicBool::new(false),
         }
+    }
+}
+
+impl Spec for PlantSide {
+    const SIDE: Side = Side::Plant;
+    const ANNOUNCERS: &'static [Process] = &[Process::Plant, Process::Monitor];
+    const EVENT_SOURCES: &'static [Process] =
+        &[Process::Plant, Process::Monitor, Process::Supervisor];
+    const SENDS_TELEMETRY: bool = false;
+
+    type Out = State;
+    const OUT_BUFFER: usize = 16;
+    fn send(&self, wire: &Wire, events: &BridgeEvents, state: State) {
+        let departure = wire.send(&Frame::State(state));
+        self.departures.put(state.seq, departure);
+        events.last_seq.store(state.seq, Ordering::Relaxed);
+    }
+
+    type In = Torque;
+    fn incoming(frame: &Frame) -> Option<Torque> {
+        let Frame::Torque { torque, .. } = frame else {
+            return None;
+        };
+        Some(*torque)
+    }
+
+    fn arrived(&self, arrival_ns: u64, frame: &Frame, _: Option<&BridgeEvents>) {
         match frame {
-            Frame::Hello(hello) => *self.watch.hello.lock().expect("hello lock") = Some(hello),
-            Frame::Heartbeat { .. } | Frame::State(_) => {}
             Frame::Torque {
                 torque,
                 residence_ns,
             } => {
                 if let Some(departure) = self.departures.get(torque.answers)
-                    && residence_ns != NO_RESIDENCE
+                    && *residence_ns != NO_RESIDENCE
                 {
-                    let round_trip = arrival.saturating_sub(departure);
-                    let residence = u64::from(residence_ns);
+                    let round_trip = arrival_ns.saturating_sub(departure);
+                    let residence = u64::from(*residence_ns);
                     let mut share = self.share.lock().expect("share lock");
                     share.round_trip.saturating_record(round_trip.max(1));
                     share.controller_host.saturating_record(residence.max(1));
@@ -90,58 +93,77 @@ impl Inbound {
                         .network
                         .saturating_record(round_trip.saturating_sub(residence).max(1));
                 }
-                self.deliver(Frame::Torque {
-                    torque,
-                    residence_ns,
-                });
             }
-            Frame::Announce(a) => {
-                if a.process == Process::Controller as u32 {
-                    match AnnounceKind::from_u32(a.kind) {
-                        Some(AnnounceKind::Hello) => {
-                            self.controller_hello.store(true, Ordering::Release)
-                        }
-                        Some(AnnounceKind::Goodbye) => {
-                            self.controller_goodbye.store(true, Ordering::Release)
-                        }
-                        _ => {}
+            Frame::Announce(a) if a.process == Process::Controller as u32 => {
+                match AnnounceKind::from_u32(a.kind) {
+                    Some(AnnounceKind::Hello) => {
+                        self.controller_hello.store(true, Ordering::Release)
                     }
+                    Some(AnnounceKind::Goodbye) => {
+                        self.controller_goodbye.store(true, Ordering::Release)
+                    }
+                    _ => {}
                 }
-                self.deliver(frame);
             }
-            Frame::Telemetry(_) | Frame::Event(_) => self.deliver(frame),
+            _ => {}
         }
     }
 
-    fn deliver(&self, frame: Frame) {
-        let pending = self.pending.lock().expect("pending lock");
-        match self.local.get() {
-            Some(local) => {
-                drop(pending);
-                publish_local(local, &frame);
+    const PORTS_FIRST: bool = false;
+    /// The plant may start only against a controller that is there.
+    fn before_start(&self, wire: &Wire, timeout: Duration) -> Result<()> {
+        let start = Instant::now();
+        while !self.controller_hello.load(Ordering::Acquire) {
+            if runtime::termination::requested() {
+                bail!("interrupted while waiting for the remote controller");
             }
-            None => {
-                let mut pending = pending;
-                pending.push(frame);
+            if start.elapsed() > timeout {
+                bail!(
+                    "the controller on the other host did not say hello within {:.0} s",
+                    timeout.as_secs_f64()
+                );
             }
+            wire.send(&Frame::Heartbeat { count: 0 });
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(())
+    }
+
+    const SERVES: Process = Process::Plant;
+    fn served_announced(&self, a: &Announce, progress: &mut Progress) {
+        if a.kind == AnnounceKind::RunEnd as u32 {
+            progress.run_end = Some(Instant::now());
         }
     }
-}
 
-fn publish_local(local: &Local, frame: &Frame) {
-    // A full subscriber in real time drops (the plant counts the miss); a send error
-    // here has nobody better to tell than the counters of the plant and the monitor.
-    let _ = match frame {
-        Frame::Torque { torque, .. } => {
-            let sent = publish(&local.torque, *torque);
-            let _ = local.torque_ready.notify();
-            sent
-        }
-        Frame::Telemetry(m) => publish(&local.telemetry, *m),
-        Frame::Announce(a) => publish(&local.control, *a),
-        Frame::Event(e) => publish(&local.events, *e),
-        _ => Ok(()),
-    };
+    /// The controller's goodbye comes after its last telemetry: then the monitor has
+    /// every cycle. A peer that never says it is not waited for forever.
+    fn finished(&self, progress: &Progress) -> Option<Duration> {
+        let at = progress.run_end?;
+        (self.controller_goodbye.load(Ordering::Acquire) || at.elapsed() > Duration::from_secs(5))
+            .then_some(Duration::from_millis(20))
+    }
+
+    /// Watched once it started: before, its absence ends nothing.
+    fn watches_served(&self, progress: &Progress) -> bool {
+        progress.plant_started
+    }
+
+    fn leaves_without_served(&self, _: &Progress, _: bool) -> bool {
+        runtime::say!("hil-bridge: the plant is gone; leaving");
+        true
+    }
+
+    fn network(&self) -> Option<NetworkShare> {
+        let share = self.share.lock().expect("share lock");
+        (!share.round_trip.is_empty()).then(|| NetworkShare {
+            cycles: share.round_trip.len(),
+            bridge_round_trip_us: latency(&share.round_trip),
+            controller_host_us: latency(&share.controller_host),
+            network_us: latency(&share.network),
+            share_of_latency_p50: None,
+        })
+    }
 }
 
 fn latency(h: &Histogram<u64>) -> LatencyUs {
@@ -155,215 +177,62 @@ fn latency(h: &Histogram<u64>) -> LatencyUs {
     }
 }
 
-pub struct Outcome {
-    pub wire: Wire,
-    pub watch: PeerWatch,
-    pub events: Vec<ipc_types::messages::EventRecord>,
-    pub network: Option<NetworkShare>,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-pub fn run(args: &BridgeArgs, me: Identity, delays: Vec<crate::delay::Window>) -> Result<Outcome> {
-    let run_id = &args.run.run_id;
-    let lossless = args.run.mode == runtime::cli::Mode::Lockstep;
-    let endpoint = args
-        .link
-        .listen
-        .clone()
-        .or_else(|| args.link.connect.clone())
-        .unwrap_or_default();
-    let session = zenoh::Wait::wait(zenoh::open(link::config(&args.link)?))
-        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session at {endpoint}: {e}"))?;
-    let wire = Wire::new(&session, run_id, Side::Plant, lossless, delays)?;
-    let histogram = || Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("bounds");
-    let inbound = Arc::new(Inbound {
-        watch: PeerWatch::new(),
-        local: OnceLock::new(),
-        pending: Mutex::new(Vec::new()),
-        departures: Crossings::new(),
-        share: Mutex::new(Share {
-            round_trip: histogram(),
-            controller_host: histogram(),
-            network: histogram(),
-        }),
-        controller_hello: AtomicBool::new(false),
-        controller_goodbye: AtomicBool::new(false),
-        events: OnceLock::new(),
-    });
-    let receiver = inbound.clone();
-    let _subscriber = zenoh::Wait::wait(
-        session
-            .declare_subscriber(runtime::two_host::key(run_id, "**"))
-            .callback(move |sample| receiver.on_bytes(&sample.payload().to_bytes())),
-    )
-    .map_err(|e| anyhow::anyhow!("cannot subscribe to the run's keys: {e}"))?;
-
-    let peer_timeout = Duration::from_secs_f64(args.link.peer_timeout);
-    link::handshake(&wire, &inbound.watch, &me, &endpoint, peer_timeout)?;
-    runtime::say!("hil-bridge: connected to the controller's host at {endpoint}");
-    // The plant may start only against a controller that is there.
-    let start = Instant::now();
-    while !inbound.controller_hello.load(Ordering::Acquire) {
-        if runtime::termination::requested() {
-            bail!("interrupted while waiting for the remote controller");
-        }
-        if start.elapsed() > peer_timeout {
-            bail!(
-                "the controller on the other host did not say hello within {:.0} s",
-                peer_timeout.as_secs_f64()
-            );
-        }
-        wire.send(&Frame::Heartbeat { count: 0 });
-        std::thread::sleep(Duration::from_millis(5));
+    fn from_controller(kind: AnnounceKind) -> Frame {
+        Frame::Announce(runtime::link::announce(Process::Controller, kind, 1, 0))
     }
 
-    let link_ts = local::open(run_id, args.run.mode.delivery())?;
-    let states: Sub<State, Ts> = link_ts.subscriber(16)?;
-    let control_in: Sub<Announce, Ts> = link_ts.subscriber(CONTROL_HISTORY)?;
-    let events_in: Sub<Event, Ts> = link_ts.subscriber(MONITOR_BUFFER.min(1024))?;
-    let events = Arc::new(BridgeEvents::new(&link_ts, me.rate_hz)?);
-    let _ = inbound.events.set(events.clone());
-    let control_out = link_ts.publisher()?;
-    {
-        let mut pending = inbound.pending.lock().expect("pending lock");
-        let local = Local {
-            torque: link_ts.publisher()?,
-            telemetry: link_ts.publisher()?,
-            control: control_out,
-            events: link_ts.publisher()?,
-            torque_ready: link_ts.notifier(Wake::TorqueReady)?,
-        };
-        for frame in pending.drain(..) {
-            publish_local(&local, &frame);
+    fn torque(answers: u64, residence_ns: u32) -> Frame {
+        Frame::Torque {
+            torque: Torque {
+                answers,
+                ..Default::default()
+            },
+            residence_ns,
         }
-        let _ = inbound.local.set(local);
     }
-    let local = inbound.local.get().expect("just set");
-    publish(
-        &local.control,
-        runtime::link::announce(Process::Bridge, AnnounceKind::Hello, me.instance_id, 0),
-    )?;
-    let waiter: Waiter<Ts> = Waiter::new(
-        WaitStrategy::Event,
-        link_ts.listener(Wake::StateReady)?,
-        0,
-        runtime::margin::WakeMargin::new(runtime::margin::MarginMode::Fixed, 0),
-    );
-    forward(
-        args,
-        &link_ts,
-        &wire,
-        &inbound,
-        &events,
-        &states,
-        &control_in,
-        &events_in,
-        &waiter,
-    )?;
 
-    let share = inbound.share.lock().expect("share lock");
-    let network = (!share.round_trip.is_empty()).then(|| NetworkShare {
-        cycles: share.round_trip.len(),
-        bridge_round_trip_us: latency(&share.round_trip),
-        controller_host_us: latency(&share.controller_host),
-        network_us: latency(&share.network),
-        share_of_latency_p50: None,
-    });
-    drop(share);
-    let kept = events.kept.lock().expect("events lock").clone();
-    drop(_subscriber);
-    let inbound = Arc::try_unwrap(inbound).ok();
-    let watch = inbound.map(|i| i.watch).unwrap_or_else(PeerWatch::new);
-    Ok(Outcome {
-        wire,
-        watch,
-        events: kept,
-        network,
-    })
-}
+    #[test]
+    fn the_run_ends_at_the_controllers_goodbye_after_the_plants_run_end() {
+        let side = PlantSide::new();
+        let mut progress = Progress::default();
+        side.arrived(1, &from_controller(AnnounceKind::Goodbye), None);
+        assert_eq!(side.finished(&progress), None, "no run end yet");
+        side.served_announced(
+            &runtime::link::announce(Process::Plant, AnnounceKind::Started, 1, 0),
+            &mut progress,
+        );
+        assert_eq!(side.finished(&progress), None);
+        side.served_announced(
+            &runtime::link::announce(Process::Plant, AnnounceKind::RunEnd, 1, 0),
+            &mut progress,
+        );
+        assert_eq!(side.finished(&progress), Some(Duration::from_millis(20)));
 
-/// The sending loop: states out as they come, announcements and events of this host's
-/// processes, heartbeats; watches the peer's silence and the end of the run.
-#[allow(clippy::too_many_arguments)]
-fn forward(
-    args: &BridgeArgs,
-    link_ts: &Link<Ts>,
-    wire: &Wire,
-    inbound: &Inbound,
-    events: &BridgeEvents,
-    states: &Sub<State, Ts>,
-    control_in: &Sub<Announce, Ts>,
-    events_in: &Sub<Event, Ts>,
-    waiter: &Waiter<Ts>,
-) -> Result<()> {
-    let heartbeat_ns = args.link.heartbeat_ms.max(1) * 1_000_000;
-    let silence_ns = (args.link.peer_silence * 1e9) as u64;
-    let mut last_heartbeat = 0;
-    let mut run_end: Option<Instant> = None;
-    let mut plant_started = false;
-    let mut plant_gone: Option<Instant> = None;
-    let mut last_peer_check = Instant::now();
-    loop {
-        match waiter.wait(None, Some(now_ns() + heartbeat_ns), || receive(states))? {
-            WaitOutcome::Ready(state) => {
-                let departure = wire.send(&Frame::State(state));
-                inbound.departures.put(state.seq, departure);
-                events.last_seq.store(state.seq, Ordering::Relaxed);
-            }
-            WaitOutcome::Interrupted => bail!("interrupted"),
-            WaitOutcome::TimedOut | WaitOutcome::PeerClosed => {}
-        }
-        while let Some(a) = receive(control_in)? {
-            // Only this host's processes go out: what came in is published here too.
-            if a.process == Process::Plant as u32 || a.process == Process::Monitor as u32 {
-                wire.send(&Frame::Announce(a));
-            }
-            if a.process == Process::Plant as u32 {
-                match AnnounceKind::from_u32(a.kind) {
-                    Some(AnnounceKind::Started) => {
-                        plant_started = true;
-                        wire.t0_ns.store(a.stamp_ns, Ordering::Relaxed);
-                    }
-                    Some(AnnounceKind::RunEnd) => run_end = Some(Instant::now()),
-                    _ => {}
-                }
-            }
-        }
-        while let Some(e) = receive(events_in)? {
-            let local = [Process::Plant, Process::Monitor, Process::Supervisor];
-            if local.iter().any(|p| *p as u32 == e.source) {
-                wire.send(&Frame::Event(e));
-            }
-        }
-        let now = now_ns();
-        if now.saturating_sub(last_heartbeat) >= heartbeat_ns {
-            wire.send(&Frame::Heartbeat { count: 0 });
-            last_heartbeat = now;
-        }
-        if let Some(silent) = inbound.watch.newly_silent(now, silence_ns) {
-            events.raise(EventKind::PeerBridgeLost, silent);
-        }
-        if let Some(at) = run_end {
-            // The controller's goodbye comes after its last telemetry: then the monitor
-            // has every cycle. A peer that never says it is not waited for forever.
-            if inbound.controller_goodbye.load(Ordering::Acquire)
-                || at.elapsed() > Duration::from_secs(5)
-            {
-                std::thread::sleep(Duration::from_millis(20));
-                return Ok(());
-            }
-        }
-        if plant_started && last_peer_check.elapsed() > Duration::from_millis(100) {
-            last_peer_check = Instant::now();
-            match runtime::namespace::peer(link_ts.run_id(), Process::Plant)? {
-                PeerState::Alive(_) => plant_gone = None,
-                PeerState::Dead(_) | PeerState::Absent => {
-                    let since = *plant_gone.get_or_insert_with(Instant::now);
-                    if since.elapsed() > Duration::from_secs(1) {
-                        runtime::say!("hil-bridge: the plant is gone; leaving");
-                        return Ok(());
-                    }
-                }
-            }
-        }
+        let waiting = PlantSide::new();
+        assert_eq!(waiting.finished(&progress), None, "no goodbye yet");
+        assert!(!waiting.controller_hello.load(Ordering::Acquire));
+        waiting.arrived(1, &from_controller(AnnounceKind::Hello), None);
+        assert!(waiting.controller_hello.load(Ordering::Acquire));
+    }
+
+    #[test]
+    fn the_network_share_counts_the_torques_whose_state_left_here() {
+        let side = PlantSide::new();
+        assert!(side.network().is_none());
+        side.departures.put(5, 1_000_000);
+        side.departures.put(6, 2_000_000);
+        side.arrived(1_600_000, &torque(5, 200_000), None);
+        // Unmeasured on the other host, or answering a state this side never sent.
+        side.arrived(2_600_000, &torque(6, NO_RESIDENCE), None);
+        side.arrived(2_600_000, &torque(9, 200_000), None);
+        let share = side.network().unwrap();
+        assert_eq!(share.cycles, 1);
+        assert!((share.bridge_round_trip_us.max - 600.0).abs() < 1.0);
+        assert!((share.controller_host_us.max - 200.0).abs() < 1.0);
+        assert!((share.network_us.max - 400.0).abs() < 1.0);
     }
 }

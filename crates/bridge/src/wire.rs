@@ -40,6 +40,14 @@ impl Side {
         }
     }
 
+    /// The other host's side.
+    pub fn peer(self) -> Side {
+        match self {
+            Side::Plant => Side::Controller,
+            Side::Controller => Side::Plant,
+        }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             Side::Plant => "plant",
@@ -48,11 +56,13 @@ impl Side {
     }
 }
 
-/// What a bridge says first, and again until the peer answers: enough to refuse a peer
-/// of another contract, another run or another scenario before any cycle runs.
+/// Who a bridge is: its run, the contract it speaks and the run's shape, all of which
+/// its peer must share.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Hello {
-    pub wire_version: u16,
+pub struct Identity {
+    pub run_id: String,
+    /// The message contract this bridge speaks: [`ipc_types::CONTRACT_VERSION`], unless
+    /// `link::CLAIM_CONTRACT_ENV` says otherwise (how the tests play an older build).
     pub contract: u32,
     pub instance_id: u64,
     /// 0 lockstep, 1 real time.
@@ -60,9 +70,16 @@ pub struct Hello {
     pub dof: u32,
     pub rate_hz: f64,
     pub cycles: u64,
+}
+
+/// What a bridge says first, and again until the peer answers: enough to refuse a peer
+/// of another contract, another run or another scenario before any cycle runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hello {
+    pub wire_version: u16,
     /// The peer's hello was heard (so the handshake ends when both say so).
     pub heard_peer: bool,
-    pub run_id: String,
+    pub identity: Identity,
 }
 
 /// One frame on the wire.
@@ -250,15 +267,16 @@ pub fn encode(frame: &Frame, side: Side, departure_ns: u64) -> Vec<u8> {
     w.u8(side as u8);
     match frame {
         Frame::Hello(h) => {
+            let who = &h.identity;
             w.u16(h.wire_version);
-            w.u32(h.contract);
-            w.u64(h.instance_id);
-            w.u8(h.mode);
-            w.u32(h.dof);
-            w.f64(h.rate_hz);
-            w.u64(h.cycles);
+            w.u32(who.contract);
+            w.u64(who.instance_id);
+            w.u8(who.mode);
+            w.u32(who.dof);
+            w.f64(who.rate_hz);
+            w.u64(who.cycles);
             w.u8(u8::from(h.heard_peer));
-            let id = h.run_id.as_bytes();
+            let id = who.run_id.as_bytes();
             w.u8(id.len().min(255) as u8);
             w.buf.extend_from_slice(&id[..id.len().min(255)]);
         }
@@ -306,14 +324,16 @@ pub fn decode(bytes: &[u8], arrival_ns: u64) -> Result<(Side, Frame), WireError>
             r.buf = rest;
             Frame::Hello(Hello {
                 wire_version,
-                contract,
-                instance_id,
-                mode,
-                dof,
-                rate_hz,
-                cycles,
                 heard_peer,
-                run_id: String::from_utf8(id.to_vec()).map_err(|_| WireError::BadRunId)?,
+                identity: Identity {
+                    run_id: String::from_utf8(id.to_vec()).map_err(|_| WireError::BadRunId)?,
+                    contract,
+                    instance_id,
+                    mode,
+                    dof,
+                    rate_hz,
+                    cycles,
+                },
             })
         }
         tag::HEARTBEAT => Frame::Heartbeat { count: r.u64()? },

@@ -139,14 +139,16 @@ fn every_payload_survives_bit_for_bit_with_its_stamps_moved_to_the_receivers_clo
     );
     let hello = Hello {
         wire_version: WIRE_VERSION,
-        contract: 3,
-        instance_id: 1,
-        mode: 1,
-        dof: 2,
-        rate_hz: 1000.0,
-        cycles: 40_000,
         heard_peer: true,
-        run_id: "run-1".into(),
+        identity: Identity {
+            run_id: "run-1".into(),
+            contract: 3,
+            instance_id: 1,
+            mode: 1,
+            dof: 2,
+            rate_hz: 1000.0,
+            cycles: 40_000,
+        },
     };
     assert_eq!(
         roundtrip(Frame::Hello(hello.clone()), 0, 0),
