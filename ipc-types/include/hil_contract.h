@@ -12,6 +12,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#ifdef __cplusplus
+#define HIL_ALIGNOF alignof
+#else
+#define HIL_ALIGNOF _Alignof
+#endif
+
 #define HIL_CONTRACT_VERSION 5u
 #define HIL_MAX_DOF 7
 #define HIL_BATCH 32
@@ -127,7 +133,7 @@ typedef struct hil_cycle_stamps {
     uint64_t deadline_ns;
 } hil_cycle_stamps_t;
 static_assert(sizeof(hil_cycle_stamps_t) == 48, "hil_cycle_stamps_t size");
-static_assert(_Alignof(hil_cycle_stamps_t) == 8, "hil_cycle_stamps_t alignment");
+static_assert(HIL_ALIGNOF(hil_cycle_stamps_t) == 8, "hil_cycle_stamps_t alignment");
 static_assert(offsetof(hil_cycle_stamps_t, tick_ns) == 0, "hil_cycle_stamps_t.tick_ns offset");
 static_assert(offsetof(hil_cycle_stamps_t, state_sent_ns) == 8, "hil_cycle_stamps_t.state_sent_ns offset");
 static_assert(offsetof(hil_cycle_stamps_t, state_received_ns) == 16, "hil_cycle_stamps_t.state_received_ns offset");
@@ -148,7 +154,7 @@ typedef struct hil_state {
     double dq[7];
 } hil_state_t;
 static_assert(sizeof(hil_state_t) == 144, "hil_state_t size");
-static_assert(_Alignof(hil_state_t) == 8, "hil_state_t alignment");
+static_assert(HIL_ALIGNOF(hil_state_t) == 8, "hil_state_t alignment");
 static_assert(offsetof(hil_state_t, seq) == 0, "hil_state_t.seq offset");
 static_assert(offsetof(hil_state_t, stamp_ns) == 8, "hil_state_t.stamp_ns offset");
 static_assert(offsetof(hil_state_t, t) == 16, "hil_state_t.t offset");
@@ -176,7 +182,7 @@ typedef struct hil_torque {
     double u[7];
 } hil_torque_t;
 static_assert(sizeof(hil_torque_t) == 96, "hil_torque_t size");
-static_assert(_Alignof(hil_torque_t) == 8, "hil_torque_t alignment");
+static_assert(HIL_ALIGNOF(hil_torque_t) == 8, "hil_torque_t alignment");
 static_assert(offsetof(hil_torque_t, answers) == 0, "hil_torque_t.answers offset");
 static_assert(offsetof(hil_torque_t, stamp_ns) == 8, "hil_torque_t.stamp_ns offset");
 static_assert(offsetof(hil_torque_t, received_ns) == 16, "hil_torque_t.received_ns offset");
@@ -213,7 +219,7 @@ typedef struct hil_truth {
     hil_state_t state;
 } hil_truth_t;
 static_assert(sizeof(hil_truth_t) == 400, "hil_truth_t size");
-static_assert(_Alignof(hil_truth_t) == 8, "hil_truth_t alignment");
+static_assert(HIL_ALIGNOF(hil_truth_t) == 8, "hil_truth_t alignment");
 static_assert(offsetof(hil_truth_t, seq) == 0, "hil_truth_t.seq offset");
 static_assert(offsetof(hil_truth_t, stamp_ns) == 8, "hil_truth_t.stamp_ns offset");
 static_assert(offsetof(hil_truth_t, t) == 16, "hil_truth_t.t offset");
@@ -250,7 +256,7 @@ typedef struct hil_telemetry {
     double u[7];
 } hil_telemetry_t;
 static_assert(sizeof(hil_telemetry_t) == 384, "hil_telemetry_t size");
-static_assert(_Alignof(hil_telemetry_t) == 8, "hil_telemetry_t alignment");
+static_assert(HIL_ALIGNOF(hil_telemetry_t) == 8, "hil_telemetry_t alignment");
 static_assert(offsetof(hil_telemetry_t, seq) == 0, "hil_telemetry_t.seq offset");
 static_assert(offsetof(hil_telemetry_t, stamp_ns) == 8, "hil_telemetry_t.stamp_ns offset");
 static_assert(offsetof(hil_telemetry_t, t) == 16, "hil_telemetry_t.t offset");
@@ -273,7 +279,7 @@ typedef struct hil_truth_batch {
     hil_truth_t items[32];
 } hil_truth_batch_t;
 static_assert(sizeof(hil_truth_batch_t) == 12808, "hil_truth_batch_t size");
-static_assert(_Alignof(hil_truth_batch_t) == 8, "hil_truth_batch_t alignment");
+static_assert(HIL_ALIGNOF(hil_truth_batch_t) == 8, "hil_truth_batch_t alignment");
 static_assert(offsetof(hil_truth_batch_t, len) == 0, "hil_truth_batch_t.len offset");
 static_assert(offsetof(hil_truth_batch_t, _reserved) == 4, "hil_truth_batch_t._reserved offset");
 static_assert(offsetof(hil_truth_batch_t, items) == 8, "hil_truth_batch_t.items offset");
@@ -286,7 +292,7 @@ typedef struct hil_telemetry_batch {
     hil_telemetry_t items[32];
 } hil_telemetry_batch_t;
 static_assert(sizeof(hil_telemetry_batch_t) == 12296, "hil_telemetry_batch_t size");
-static_assert(_Alignof(hil_telemetry_batch_t) == 8, "hil_telemetry_batch_t alignment");
+static_assert(HIL_ALIGNOF(hil_telemetry_batch_t) == 8, "hil_telemetry_batch_t alignment");
 static_assert(offsetof(hil_telemetry_batch_t, len) == 0, "hil_telemetry_batch_t.len offset");
 static_assert(offsetof(hil_telemetry_batch_t, _reserved) == 4, "hil_telemetry_batch_t._reserved offset");
 static_assert(offsetof(hil_telemetry_batch_t, items) == 8, "hil_telemetry_batch_t.items offset");
@@ -308,7 +314,7 @@ typedef struct hil_event {
     uint64_t value;
 } hil_event_t;
 static_assert(sizeof(hil_event_t) == 40, "hil_event_t size");
-static_assert(_Alignof(hil_event_t) == 8, "hil_event_t alignment");
+static_assert(HIL_ALIGNOF(hil_event_t) == 8, "hil_event_t alignment");
 static_assert(offsetof(hil_event_t, seq) == 0, "hil_event_t.seq offset");
 static_assert(offsetof(hil_event_t, stamp_ns) == 8, "hil_event_t.stamp_ns offset");
 static_assert(offsetof(hil_event_t, t) == 16, "hil_event_t.t offset");
@@ -331,7 +337,7 @@ typedef struct hil_announce {
     uint64_t cycles;
 } hil_announce_t;
 static_assert(sizeof(hil_announce_t) == 40, "hil_announce_t size");
-static_assert(_Alignof(hil_announce_t) == 8, "hil_announce_t alignment");
+static_assert(HIL_ALIGNOF(hil_announce_t) == 8, "hil_announce_t alignment");
 static_assert(offsetof(hil_announce_t, process) == 0, "hil_announce_t.process offset");
 static_assert(offsetof(hil_announce_t, kind) == 4, "hil_announce_t.kind offset");
 static_assert(offsetof(hil_announce_t, pid) == 8, "hil_announce_t.pid offset");

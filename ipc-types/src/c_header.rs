@@ -102,7 +102,7 @@ pub fn render_struct(t: &TypeLayout) -> String {
     );
     let _ = writeln!(
         out,
-        "static_assert(_Alignof({name}) == {}, \"{name} alignment\");",
+        "static_assert(HIL_ALIGNOF({name}) == {}, \"{name} alignment\");",
         t.align
     );
     for f in &t.fields {
@@ -135,6 +135,10 @@ pub fn render(c: &Contract) -> String {
     );
     out.push_str("#ifndef HIL_CONTRACT_H\n#define HIL_CONTRACT_H\n\n");
     out.push_str("#include <assert.h>\n#include <stddef.h>\n#include <stdint.h>\n\n");
+    // The layout checks hold in C++ too (the client library's C++ wrapper includes this).
+    out.push_str(
+        "#ifdef __cplusplus\n#define HIL_ALIGNOF alignof\n#else\n#define HIL_ALIGNOF _Alignof\n#endif\n\n",
+    );
     let s = &c.services;
     let define = |out: &mut String, name: &str, value: String| {
         let _ = writeln!(out, "#define HIL_{name} {value}");

@@ -1,55 +1,16 @@
 //! A controller that is not built in: the user's command, started by the supervisor in
 //! place of the `controller` binary, or a process started by hand that the run waits
 //! for. Either speaks the message contract (docs/CONTRACT.md) and learns its run from
-//! the environment this module builds; the supervisor applies the real-time knobs to the
-//! command's process from outside, since it cannot be given our command-line options.
+//! the environment `runtime::external_env` builds; the supervisor applies the real-time
+//! knobs to the command's process from outside, since it cannot be given our options.
 
-use runtime::cli::ControllerArgs;
 use runtime::realtime::RealtimeRequest;
 use std::path::{Path, PathBuf};
 
-/// The run id (the services' namespace).
-pub const RUN_ID_ENV: &str = "HIL_RUN_ID";
-/// The run's scenario file, with `--rate`/`--duration` applied.
-pub const SCENARIO_ENV: &str = "HIL_SCENARIO";
-/// `lockstep` or `realtime`.
-pub const MODE_ENV: &str = "HIL_MODE";
-/// The run's output directory (a controller may leave `controller_stats_<pid>.json`).
-pub const OUT_ENV: &str = "HIL_OUT";
-/// `--wait` of the run: `hybrid`, `event` or `spin`.
-pub const WAIT_ENV: &str = "HIL_WAIT";
-/// `--inject-delay` of the run (`fixed:200000ns`, `uniform:50000ns..300000ns`), if any.
-pub const INJECT_DELAY_ENV: &str = "HIL_INJECT_DELAY";
-/// `1` when the run asks for `mlockall` (a process can only lock its own memory).
-pub const MLOCKALL_ENV: &str = "HIL_MLOCKALL";
-/// Seconds to wait for the first state before giving up.
-pub const STARTUP_TIMEOUT_ENV: &str = "HIL_STARTUP_TIMEOUT";
-/// The `hil` executable, whose `hil contract --json` a binding checks itself against.
-pub const BIN_ENV: &str = "HIL_BIN";
-
-/// The environment of an external controller of the run `args` describes (the same
-/// parameters the built-in controller gets on its command line).
-pub fn environment(args: &ControllerArgs, hil: &Path) -> Vec<(String, String)> {
-    let run = &args.run;
-    let mut env = vec![
-        (RUN_ID_ENV, run.run_id.clone()),
-        (SCENARIO_ENV, run.scenario.to_string_lossy().into_owned()),
-        (MODE_ENV, run.mode.as_str().to_string()),
-        (WAIT_ENV, args.looping.wait.to_string()),
-        (STARTUP_TIMEOUT_ENV, run.startup_timeout.to_string()),
-        (BIN_ENV, hil.to_string_lossy().into_owned()),
-    ];
-    if let Some(out) = &run.out {
-        env.push((OUT_ENV, out.to_string_lossy().into_owned()));
-    }
-    if let Some(delay) = &args.inject_delay {
-        env.push((INJECT_DELAY_ENV, delay.to_string()));
-    }
-    if args.looping.mlockall {
-        env.push((MLOCKALL_ENV, "1".to_string()));
-    }
-    env.into_iter().map(|(k, v)| (k.to_string(), v)).collect()
-}
+pub use runtime::external_env::{
+    BIN_ENV, INJECT_DELAY_ENV, MLOCKALL_ENV, MODE_ENV, OUT_ENV, RUN_ID_ENV, SCENARIO_ENV,
+    STARTUP_TIMEOUT_ENV, WAIT_ENV, environment,
+};
 
 /// The environment as shell assignments, for the message that tells a user how to start
 /// a controller by hand.

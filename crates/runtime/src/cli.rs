@@ -315,12 +315,19 @@ pub fn ancestors(pid: u32) -> Vec<u32> {
     found
 }
 
-/// Runs a process's main and turns an error into one line on stderr and exit code 1
-/// (or the [`ExitWith`] code), never a panic backtrace for a user's mistake.
-pub fn run_main(process: &str, main: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+/// What every process of a run does first, whatever its language (the C client calls
+/// it too): owner-only files, SIGINT/SIGTERM/SIGHUP as the termination flag, and dying
+/// with the supervisor that started it.
+pub fn join_as_run_process() {
     owner_only_files();
     crate::termination::install();
     die_with_supervisor();
+}
+
+/// Runs a process's main and turns an error into one line on stderr and exit code 1
+/// (or the [`ExitWith`] code), never a panic backtrace for a user's mistake.
+pub fn run_main(process: &str, main: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+    join_as_run_process();
     match main() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

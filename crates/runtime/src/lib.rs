@@ -20,7 +20,8 @@
 //! - [`reports`]: the typed side files a process leaves in the run directory;
 //!   [`out_file`]: how every file of a run directory is created (never through a link).
 //! - [`mode`]: how a run is paced (lockstep, real time), for nodes and reports alike.
-//! - [`cli`], [`termination`]: the arguments the process binaries share, their exit path.
+//! - [`cli`], [`termination`]: the arguments the process binaries share, their exit path;
+//!   [`external_env`]: the environment a controller that is not built in learns its run from.
 //! - [`two_host`]: what the two hosts of a two-host run share (bridge command line, keys,
 //!   the bridge's report).
 
@@ -40,6 +41,7 @@ pub mod cli;
 pub mod clock;
 pub mod delay;
 pub mod deploy;
+pub mod external_env;
 pub mod link;
 pub mod margin;
 pub mod mode;

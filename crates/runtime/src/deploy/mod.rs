@@ -1,7 +1,7 @@
 //! One deployment layer: how a loop is laid out ([`LoopSpec`]: schedule, transport,
 //! placement) and the one place that sets it up and runs it. The plant's side is
 //! [`run_plant`] (real-time knobs, link, ports, handshake, schedule, end of run), the
-//! controller's [`serve_controller`]; the in-process runner and the bench run
+//! controller's [`serve_controller`] (watching its plant with [`PlantWatch`]); the in-process runner and the bench run
 //! [`LoopSpec::run_schedule`] over ports of their own.
 //!
 //! Adding a transport: a [`crate::transport`] module with its two ends (`PlantPort`,
@@ -11,10 +11,12 @@
 
 mod controller;
 mod plant;
+mod plant_watch;
 mod socket;
 
 pub use controller::{ControllerEnd, ControllerRun, ControllerSetup, serve_controller};
 pub use plant::{PlantEnd, PlantRun, PlantSetup, run_plant};
+pub use plant_watch::{PlantGone, PlantWatch};
 pub use socket::socket_path;
 
 use crate::mode::Mode;
