@@ -411,6 +411,22 @@ pub fn assert_processes_gone(out: &Path) {
     }
 }
 
+/// The one `controller_stats_<pid>.json` a run's controller left in `out`.
+pub fn controller_stats(out: &Path) -> serde_json::Value {
+    let stats: Vec<serde_json::Value> = std::fs::read_dir(out)
+        .unwrap_or_else(|e| panic!("{}: {e}", out.display()))
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("controller_stats_")
+        })
+        .map(|e| read_json(&e.path()))
+        .collect();
+    assert_eq!(stats.len(), 1, "one controller's stats in {}", out.display());
+    stats[0].clone()
+}
+
 /// `hil run --quiet --out OUT --run-id ID ARGS...` to success (within two minutes), and
 /// its `summary.json`.
 pub fn run_summary(args: &[&str], out: &Path, id: &str) -> serde_json::Value {

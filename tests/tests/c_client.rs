@@ -97,22 +97,6 @@ fn recorded(out: &Path) -> Vec<(u64, Vec<u64>, Vec<u64>)> {
         .collect()
 }
 
-/// The one `controller_stats_<pid>.json` of a run.
-fn controller_stats(out: &Path) -> Value {
-    let stats: Vec<Value> = std::fs::read_dir(out)
-        .unwrap()
-        .flatten()
-        .filter(|e| {
-            e.file_name()
-                .to_string_lossy()
-                .starts_with("controller_stats_")
-        })
-        .map(|e| read_json(&e.path()))
-        .collect();
-    assert_eq!(stats.len(), 1, "one controller's stats");
-    stats[0].clone()
-}
-
 /// The C `smdob` (and the C++ one, with `c++`) in lockstep gives the built-in `smdob`'s
 /// run bit for bit on both paper scenarios: every cycle's torque and estimate, and the
 /// summary's numbers; the C `pd` the built-in `pd`'s on the one-link arm.

@@ -122,24 +122,14 @@ fn python_smdob_reproduces_the_builtin_smdob_in_lockstep_on_both_paper_scenarios
         }
         assert_eq!(sb["controller"], "smdob.py");
         assert_eq!(sb["recording"]["lost"], 0);
-        let stats: Vec<Value> = std::fs::read_dir(foreign.path())
-            .unwrap()
-            .flatten()
-            .filter(|e| {
-                e.file_name()
-                    .to_string_lossy()
-                    .starts_with("controller_stats_")
-            })
-            .map(|e| read_json(&e.path()))
-            .collect();
-        assert_eq!(stats.len(), 1);
-        let answered = stats[0]["answered"].as_f64().unwrap();
+        let stats = controller_stats(foreign.path());
+        let answered = stats["answered"].as_f64().unwrap();
         println!(
             "{name}: {identical} of {} torques bit-identical; Python lockstep {:.0} cycles/s \
              ({:.1} s in its loop, {wall:.1} s for the whole run)",
             a.len(),
-            answered / stats[0]["wall_s"].as_f64().unwrap(),
-            stats[0]["wall_s"].as_f64().unwrap()
+            answered / stats["wall_s"].as_f64().unwrap(),
+            stats["wall_s"].as_f64().unwrap()
         );
     }
 }
