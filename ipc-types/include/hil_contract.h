@@ -13,8 +13,13 @@
 #include <stdint.h>
 
 /* Each struct's size, alignment and field offsets are checked at compile time. */
+#ifdef __cplusplus
+#define HIL_ALIGNOF alignof
+#else
+#define HIL_ALIGNOF _Alignof
+#endif
 #define HIL_CHECK_LAYOUT(T, size, align) \
-    static_assert(sizeof(T) == (size) && _Alignof(T) == (align), #T " size or alignment")
+    static_assert(sizeof(T) == (size) && HIL_ALIGNOF(T) == (align), #T " size or alignment")
 #define HIL_CHECK_OFFSET(T, field, offset) \
     static_assert(offsetof(T, field) == (offset), #T "." #field " offset")
 

@@ -125,10 +125,12 @@ pub fn render(c: &Contract) -> String {
     );
     out.push_str("#ifndef HIL_CONTRACT_H\n#define HIL_CONTRACT_H\n\n");
     out.push_str("#include <assert.h>\n#include <stddef.h>\n#include <stdint.h>\n\n");
+    // The layout checks hold in C++ too (the client library's C++ wrapper includes this).
     out.push_str(
         "/* Each struct's size, alignment and field offsets are checked at compile time. */\n\
+         #ifdef __cplusplus\n#define HIL_ALIGNOF alignof\n#else\n#define HIL_ALIGNOF _Alignof\n#endif\n\
          #define HIL_CHECK_LAYOUT(T, size, align) \\\n    \
-         static_assert(sizeof(T) == (size) && _Alignof(T) == (align), #T \" size or alignment\")\n\
+         static_assert(sizeof(T) == (size) && HIL_ALIGNOF(T) == (align), #T \" size or alignment\")\n\
          #define HIL_CHECK_OFFSET(T, field, offset) \\\n    \
          static_assert(offsetof(T, field) == (offset), #T \".\" #field \" offset\")\n\n",
     );
