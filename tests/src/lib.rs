@@ -423,7 +423,12 @@ pub fn controller_stats(out: &Path) -> serde_json::Value {
         })
         .map(|e| read_json(&e.path()))
         .collect();
-    assert_eq!(stats.len(), 1, "one controller's stats in {}", out.display());
+    assert_eq!(
+        stats.len(),
+        1,
+        "one controller's stats in {}",
+        out.display()
+    );
     stats[0].clone()
 }
 

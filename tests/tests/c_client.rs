@@ -4,7 +4,6 @@
 //! why, without `cc` (under `CI=1` that fails); the C++ one without `c++`.
 
 use hil_tests::*;
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;

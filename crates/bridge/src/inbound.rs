@@ -155,13 +155,11 @@ mod tests {
     use super::*;
     use ipc_types::messages::{AnnounceKind, Process};
 
+    /// An announcement told apart by `seq` alone (its clock stamp cleared).
     fn announce(seq: u64) -> Frame {
-        Frame::Announce(runtime::link::announce(
-            Process::Controller,
-            AnnounceKind::Hello,
-            1,
-            seq,
-        ))
+        let mut a = runtime::link::announce(Process::Controller, AnnounceKind::Hello, 1, seq);
+        a.stamp_ns = 0;
+        Frame::Announce(a)
     }
 
     fn record(to: &Mutex<Vec<Frame>>, frame: &Frame) {

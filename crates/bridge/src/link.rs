@@ -415,14 +415,14 @@ mod tests {
 
     #[test]
     fn a_peer_of_another_contract_run_or_scenario_is_refused_in_one_line() {
-        let me = me();
-        assert!(me.check(&me.hello(false)).is_ok());
+        let mine = me();
+        assert!(mine.check(&mine.hello(false)).is_ok());
         let older = Identity {
             contract: ipc_types::CONTRACT_VERSION - 1,
             ..me()
         }
         .hello(false);
-        let err = me.check(&older).unwrap_err().to_string();
+        let err = mine.check(&older).unwrap_err().to_string();
         assert!(err.contains("contract version"), "{err}");
         assert_eq!(err.lines().count(), 1);
         for (peer, needle) in [
@@ -446,12 +446,12 @@ mod tests {
             (
                 Hello {
                     wire_version: WIRE_VERSION + 1,
-                    ..me.hello(false)
+                    ..mine.hello(false)
                 },
                 "wire version",
             ),
         ] {
-            let err = me.check(&peer).unwrap_err().to_string();
+            let err = mine.check(&peer).unwrap_err().to_string();
             assert!(err.contains(needle), "{err}");
         }
     }

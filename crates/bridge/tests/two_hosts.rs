@@ -42,7 +42,15 @@ fn real_time_run(
     duration: &str,
     plant_args: &[&str],
 ) -> RealTimeRun {
-    real_time_run_of(test, &two_link(), proto, hold_misses, duration, "1000", plant_args)
+    real_time_run_of(
+        test,
+        &two_link(),
+        proto,
+        hold_misses,
+        duration,
+        "1000",
+        plant_args,
+    )
 }
 
 /// [`real_time_run`] of the scenario file `sc` at `rate` Hz on both hosts.
@@ -267,7 +275,11 @@ fn real_time_at_1_khz_over_the_veth_for_20_s() {
         net_p50 > 0.0 && net_p50 < p50,
         "network {net_p50} us, loop {p50} us"
     );
-    assert!(run.summary.get("safe_stop_at_end").is_none(), "{}", run.summary);
+    assert!(
+        run.summary.get("safe_stop_at_end").is_none(),
+        "{}",
+        run.summary
+    );
     assert_honest(&run.summary);
     run.hosts.assert_nothing_left();
 }
@@ -432,7 +444,11 @@ fn one_percent_loss_is_counted_as_misses_and_nothing_hangs() {
         misses >= lost_states + lost_torques,
         "{misses} misses for {lost_states} + {lost_torques} lost"
     );
-    assert!(run.summary.get("safe_stop_at_end").is_none(), "{}", run.summary);
+    assert!(
+        run.summary.get("safe_stop_at_end").is_none(),
+        "{}",
+        run.summary
+    );
     run.hosts.assert_nothing_left();
 }
 

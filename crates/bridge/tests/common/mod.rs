@@ -209,6 +209,11 @@ impl Hosts {
         let ip = self.spawn_hil(true, &p);
         let ic = self.spawn_hil(false, &c);
         let plant_out = self.wait(ip, timeout, true);
+        if !plant_out.status.success() {
+            // A plant host that failed (a refused flag, a missing tool) says why; its
+            // controller host would only wait out its peer timeout.
+            hil_tests::kill_group(self.children[ic].1);
+        }
         let controller_out = self.wait(ic, Duration::from_secs(30), false);
         (plant_out, controller_out)
     }
