@@ -195,6 +195,18 @@ pub fn spawn(binary: &str, args: &[&str]) -> Spawned {
     spawn_command(&bin_dir().join(binary), args, &[])
 }
 
+/// `hil run` options of a one-second lockstep run whose controller is `command`.
+pub fn lockstep_with_controller_cmd(command: &str) -> [&str; 6] {
+    [
+        "--mode",
+        "lockstep",
+        "--duration",
+        "1",
+        "--controller-cmd",
+        command,
+    ]
+}
+
 /// Runs `hil <args>` to completion.
 pub fn hil(args: &[&str], timeout: Duration) -> Output {
     spawn("hil", args).wait_output(timeout)

@@ -53,18 +53,7 @@ fn a_controller_outliving_the_run_is_stopped_named_and_fails_the_run() {
     let dir = TempDir::new("outlive");
     let id = run_id("outlive");
     let command = behind_a_shell("", "exec sleep 600");
-    let (out, took) = run(
-        &id,
-        dir.path(),
-        &[
-            "--mode",
-            "lockstep",
-            "--duration",
-            "1",
-            "--controller-cmd",
-            &command,
-        ],
-    );
+    let (out, took) = run(&id, dir.path(), &lockstep_with_controller_cmd(&command));
     let stderr = text(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     let last = last_line(&out);
@@ -133,19 +122,10 @@ fn a_controller_writing_twenty_megabytes_costs_linear_time_and_is_forwarded_capp
     );
     let out_arg = out_dir.to_string_lossy().into_owned();
     // Not quiet: the children's output is forwarded to ours.
-    let args = [
-        "run",
-        "--run-id",
-        &id,
-        "--out",
-        &out_arg,
-        "--mode",
-        "lockstep",
-        "--duration",
-        "1",
-        "--controller-cmd",
-        &command,
-    ];
+    let args = ["run", "--run-id", &id, "--out", &out_arg]
+        .into_iter()
+        .chain(lockstep_with_controller_cmd(&command))
+        .collect::<Vec<_>>();
     let out = spawn("hil", &args).wait_output(LONG);
     let stderr = text(&out.stderr);
     assert_success(&out, "a run with a chatty controller");

@@ -336,26 +336,20 @@ fn a_controller_started_by_hand_joins_a_run_that_waits_for_it() {
     let _rt = realtime_lock();
     let dir = TempDir::new("py-byhand");
     let id = run_id("py-byhand");
-    let out = dir.path().to_string_lossy().into_owned();
-    let run = spawn(
-        "hil",
+    let args = run_args(
+        &id,
+        dir.path(),
+        "2",
         &[
-            "run",
-            "--quiet",
-            "--run-id",
-            &id,
-            "--out",
-            &out,
             "--mode",
             "lockstep",
-            "--duration",
-            "2",
             "--controller",
             "external",
             "--startup-timeout",
             "60",
         ],
     );
+    let run = spawn("hil", &args.iter().map(String::as_str).collect::<Vec<_>>());
     // The monitor's log exists once the run has claimed its id and started the monitor:
     // a controller that came earlier would make the id look in use.
     let start = Instant::now();
@@ -464,19 +458,7 @@ fn a_python_controller_behind_a_shell_without_exec_serves_the_whole_run() {
         "sh -c '{}; echo wrapper done >&2'",
         example(&python, "smdob")
     );
-    let out = hil_run(
-        &id,
-        &out_dir,
-        &[
-            "--mode",
-            "lockstep",
-            "--duration",
-            "1",
-            "--controller-cmd",
-            &command,
-        ],
-        &[],
-    );
+    let out = hil_run(&id, &out_dir, &lockstep_with_controller_cmd(&command), &[]);
     assert_success(&out, "a Python controller behind a shell");
     assert_nothing_left(&id);
     assert_processes_gone(&out_dir);

@@ -31,20 +31,9 @@ fn patched_client(dir: &Path, file: &str, from: &str, to: &str) {
 fn refused_at_connect(python: &Path, name: &str, env: &[(&str, &str)], needles: &[&str]) {
     let dir = TempDir::new(name);
     let id = run_id(name);
-    let out = dir.path().to_string_lossy().into_owned();
     let command = format!("{} examples/python/pd.py", python.display());
-    let args = [
-        "run",
-        "--quiet",
-        "--run-id",
-        &id,
-        "--out",
-        &out,
-        "--duration",
-        "2",
-        "--controller-cmd",
-        &command,
-    ];
+    let args = run_args(&id, dir.path(), "2", &["--controller-cmd", &command]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let output = spawn_with_env("hil", &args, env).wait_output(LONG);
     let stderr = text(&output.stderr);
     assert_eq!(output.status.code(), Some(1), "{stderr}");
