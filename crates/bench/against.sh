@@ -50,7 +50,8 @@ run_one() {
     local dir=$out/$side-$kind-$i
     case "$kind" in
         lockstep) args=(--mode lockstep --duration 400) ;;
-        realtime) args=(--mode realtime --rate 1000 --duration 20) ;;
+        # The brake is not what is measured: a host pause must not end the run early.
+        realtime) args=(--mode realtime --rate 1000 --duration 20 --hold-misses 1000000) ;;
     esac
     "$bin" run --quiet --out "$dir" --run-id "against-$$-$side-$kind-$i" "${args[@]}" >"$dir.log" 2>&1 \
         || { echo "against.sh: the $side tree's $kind run $i failed; see $dir.log" >&2; exit 1; }
