@@ -481,13 +481,22 @@ mod tests {
     fn a_reply_after_the_grace_was_paid_for_once() -> Result<()> {
         let mut s = Sender::new("late", WaitStrategy::Spin)?;
         s.owed.owe();
-        let start = now_ns();
-        let reply_at = start + 5 * NOTIFY_AFTER_NS;
-        let waited = s.wait(None, 1_000_000_000, || {
-            Ok((now_ns() >= reply_at).then_some(()))
+        // A peer that was asleep answers only once woken, so the reply comes after the
+        // grace however the host schedules this thread (a reply at a fixed time could
+        // be seen first after a pause and look early).
+        let Sender {
+            owed, waiter, peer, ..
+        } = &mut s;
+        let mut woken = 0;
+        let deadline = now_ns() + 1_000_000_000;
+        let waited = waiter.wait_owing(Some(owed), None, None, Some(deadline), || {
+            peer.try_wait(|_| woken += 1)
+                .expect("reading the peer's events");
+            Ok((woken > 0).then_some(()))
         })?;
         assert!(matches!(waited, WaitOutcome::Ready(())));
-        assert_eq!((s.peer_woken(), s.owed.sent, s.owed.skipped), (1, 1, 0));
+        assert_eq!((woken, s.owed.sent, s.owed.skipped), (1, 1, 0));
+        assert_eq!(s.peer_woken(), 0, "woken once, not again");
         Ok(())
     }
 
@@ -525,22 +534,23 @@ mod tests {
     #[test]
     fn a_hybrid_wait_warms_once_when_its_sleep_ends_before_the_sample() -> Result<()> {
         let s = Sender::new("warm", WaitStrategy::Hybrid)?;
-        // Waking 500 us before the sample is due.
+        // Waking 20 ms before the sample is due, and the sample 200 ms late: long
+        // enough that a loaded host's late wake-up still ends the sleep before it.
         let waiter = Waiter::new(
             WaitStrategy::Hybrid,
             s._links.0.listener(Wake::TorqueReady)?,
             2_000_000,
-            WakeMargin::new(MarginMode::Fixed, 500_000),
+            WakeMargin::new(MarginMode::Fixed, 20_000_000),
         );
         let warmed = std::cell::Cell::new(0);
         let mut warm = || warmed.set(warmed.get() + 1);
-        let due = now_ns() + 2_000_000;
+        let due = now_ns() + 50_000_000;
         let waited = waiter.wait_owing(
             None,
             Some(&mut warm),
             Some(due),
-            Some(due + 100_000_000),
-            || Ok((now_ns() >= due + 1_000_000).then_some(())),
+            Some(due + 1_000_000_000),
+            || Ok((now_ns() >= due + 200_000_000).then_some(())),
         )?;
         assert!(matches!(waited, WaitOutcome::Ready(())));
         assert_eq!(warmed.get(), 1, "one warm-up after the sleep");
