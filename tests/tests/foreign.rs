@@ -2,6 +2,7 @@
 //! is the contract of the types themselves, and every mistake in asking for an external
 //! controller is one line and a non-zero exit before anything starts.
 
+use clap::Parser;
 use hil_tests::*;
 use std::time::Duration;
 
@@ -151,6 +152,124 @@ fn hil_contract_into_a_closed_pipe_exits_quietly() {
         let stderr = text(&out.stderr);
         assert!(out.status.success(), "{args:?}: {stderr}");
         assert!(stderr.is_empty(), "{args:?}: {stderr}");
+    }
+}
+
+/// The rows of the markdown table of `doc` under the header line `header`, as cells.
+fn table_rows(doc: &str, header: &str) -> Vec<Vec<String>> {
+    let start = doc
+        .find(header)
+        .unwrap_or_else(|| panic!("no table headed `{header}`"));
+    doc[start..]
+        .lines()
+        .skip(2)
+        .take_while(|line| line.starts_with('|'))
+        .map(|line| {
+            let cells: Vec<String> = line.split('|').map(|c| c.trim().to_string()).collect();
+            cells[1..cells.len() - 1].to_vec()
+        })
+        .collect()
+}
+
+/// docs/CONTRACT.md's settings table has every setting of `hil contract --json`'s
+/// `services` with this build's value and no setting the build lacks; its topic table
+/// every topic with its payload, type name and history; it names both wake services and
+/// every variable a foreign controller is started with.
+#[test]
+fn docs_contract_md_lists_every_service_setting_and_variable_of_this_build() {
+    use std::collections::BTreeMap;
+    let doc = std::fs::read_to_string(workspace_dir().join("docs/CONTRACT.md")).unwrap();
+    let contract = serde_json::to_value(ipc_types::layout::contract()).unwrap();
+    let services = &contract["services"];
+
+    let mut expected = BTreeMap::new();
+    for (key, value) in services.as_object().unwrap() {
+        if value.is_u64() {
+            expected.insert(format!("`{key}`"), value.to_string());
+        }
+    }
+    for buffer in services["subscriber_buffers"].as_array().unwrap() {
+        let name = buffer["name"].as_str().unwrap();
+        expected.insert(
+            format!("`subscriber_buffers.{name}`"),
+            buffer["value"].to_string(),
+        );
+    }
+    for d in services["delivery"].as_array().unwrap() {
+        expected.insert(
+            format!("`delivery.{}`", d["mode"].as_str().unwrap()),
+            format!(
+                "`safe_overflow = {}`, `{}`, batch {}",
+                d["safe_overflow"],
+                d["backpressure"].as_str().unwrap(),
+                d["monitor_batch"]
+            ),
+        );
+    }
+    let documented: BTreeMap<String, String> = table_rows(&doc, "| setting | value | what it is |")
+        .into_iter()
+        .map(|cells| (cells[0].clone(), cells[1].clone()))
+        .collect();
+    assert_eq!(documented, expected, "the settings table against the build");
+
+    let topics = table_rows(
+        &doc,
+        "| topic | payload (`type_name`) | from -> to | history |",
+    );
+    let served = services["topics"].as_array().unwrap();
+    assert_eq!(topics.len(), served.len(), "one row per topic");
+    for topic in served {
+        let (name, payload) = (
+            topic["topic"].as_str().unwrap(),
+            topic["payload"].as_str().unwrap(),
+        );
+        let type_name = contract["types"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["name"] == payload)
+            .and_then(|t| t["type_name"].as_str())
+            .unwrap_or_else(|| panic!("{payload} has no type name"));
+        let row = topics
+            .iter()
+            .find(|cells| cells[0] == format!("`{name}`"))
+            .unwrap_or_else(|| panic!("no row for topic `{name}`"));
+        assert!(
+            row[1].starts_with(&format!("`{payload}` (`{type_name}`)")),
+            "topic {name}: {row:?}"
+        );
+        assert_eq!(
+            row[3],
+            topic["history_size"].to_string(),
+            "topic {name}'s history"
+        );
+    }
+    for wake in services["wake"].as_array().unwrap() {
+        let service = format!("`hil/<run-id>/{}`", wake["name"].as_str().unwrap());
+        assert!(doc.contains(&service), "{service} is not in the doc");
+    }
+
+    // Every variable of a run that sets them all.
+    let args = runtime::cli::ControllerArgs::try_parse_from([
+        "controller",
+        "--run-id",
+        "r",
+        "--scenario",
+        "s.toml",
+        "--out",
+        "/tmp/out",
+        "--inject-delay",
+        "fixed:200us",
+        "--mlockall",
+    ])
+    .unwrap();
+    let env = runtime::external_env::environment(&args, std::path::Path::new("hil"));
+    assert!(env.len() >= 9, "{env:?}");
+    for (name, _) in env {
+        assert!(
+            doc.contains(&format!("`{name}")),
+            "{name} is not in the doc"
+        );
     }
 }
 

@@ -467,3 +467,55 @@ fn a_python_controller_behind_a_shell_without_exec_serves_the_whole_run() {
     let log = std::fs::read_to_string(out_dir.join("controller.log")).unwrap();
     assert!(log.contains("wrapper done"), "{log}");
 }
+
+/// `pip install ./python` builds the package from its pyproject; installed outside the
+/// repository it imports from there and reads the contract of the build in `HIL_BIN`.
+#[test]
+fn the_python_package_installs_with_pip_and_imports_outside_the_repository() {
+    let Some(python) = python() else { return };
+    let dir = TempDir::new("py-pip");
+    let site = dir.path().join("site");
+    let installed = std::process::Command::new(&python)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+        ])
+        .args(["--no-deps", "--target"])
+        .arg(&site)
+        .arg(workspace_dir().join("python"))
+        .output()
+        .expect("run pip");
+    assert!(
+        installed.status.success(),
+        "pip install ./python failed:\n{}",
+        text(&installed.stderr)
+    );
+    let imported = std::process::Command::new(&python)
+        .current_dir(dir.path())
+        .env("PYTHONPATH", &site)
+        .env("HIL_BIN", bin_dir().join("hil"))
+        .env_remove("HIL_CONTRACT")
+        .args([
+            "-c",
+            "import hil_client; print(hil_client.__file__); \
+             print(hil_client.contract.load()['contract_version'])",
+        ])
+        .output()
+        .expect("run python");
+    assert!(
+        imported.status.success(),
+        "import hil_client: {}",
+        text(&imported.stderr)
+    );
+    let stdout = text(&imported.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert!(
+        lines[0].starts_with(&*site.to_string_lossy()),
+        "imported from {}, not the installed copy",
+        lines[0]
+    );
+    assert_eq!(lines[1], ipc_types::CONTRACT_VERSION.to_string());
+}
