@@ -79,7 +79,9 @@ pub struct LawClaims {
 
 impl ControllerReply {
     /// The `count`-th reply of controller `controller_id` (of `dof` joints) to `state`,
-    /// received at `received_ns`; the port stamps it when it sends it.
+    /// received at `received_ns`; the port stamps it when it sends it. Inlined: it is on
+    /// every cycle's path from state to torque, and called from other crates.
+    #[inline]
     pub fn answering(
         state: &State,
         received_ns: u64,
