@@ -11,7 +11,7 @@ use runtime::cli::ControllerArgs;
 use runtime::clock::{now_ns, process_cpu_ns};
 use runtime::deploy::{ControllerEnd, ControllerRun, ControllerSetup, PlantGone, PlantWatch};
 use runtime::external_env;
-use runtime::node::ControllerReply;
+use runtime::node::{ControllerReply, LawClaims};
 use runtime::schedule::serve::{ServeEnd, Supervision};
 use runtime::transport::ControllerPort;
 use runtime::wait::WaitOutcome;
@@ -137,28 +137,23 @@ impl HilController {
         } else {
             torque.dof
         };
-        let mut reply = ControllerReply {
-            torque: Torque {
-                answers: state.seq,
-                stamp_ns: 0,
-                received_ns,
-                controller_id: self.instance_id,
-                dof,
-                flags: 0,
-                u: torque.u,
-            },
-            telemetry: Telemetry {
-                seq: state.seq,
-                stamp_ns: 0,
-                t: state.t,
-                count: self.answered,
-                controller_id: self.instance_id,
-                dof,
-                _reserved: 0,
-                u: torque.u,
-                ..telemetry.copied().unwrap_or_default()
-            },
+        let claimed = telemetry.copied().unwrap_or_default();
+        let claims = LawClaims {
+            u: torque.u,
+            qd: claimed.qd,
+            e1: claimed.e1,
+            dhat: claimed.dhat,
+            xhat: claimed.xhat,
+            nominal_acc: claimed.nominal_acc,
         };
+        let mut reply = ControllerReply::answering(
+            &state,
+            received_ns,
+            self.instance_id,
+            self.answered,
+            dof,
+            &claims,
+        );
         self.watch.before_send();
         self.end
             .send_answer(&mut reply)
