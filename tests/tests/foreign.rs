@@ -300,3 +300,67 @@ fn docs_contract_md_has_the_offsets_of_this_build() {
         }
     }
 }
+
+/// A controller that never comes up is reported with what was seen of it: nothing at
+/// all, or its services under another run's prefix and names (the wrong run id).
+#[test]
+fn a_controller_that_never_comes_up_is_reported_with_what_was_seen_of_it() {
+    let scenario = scenario("one_link");
+    let scenario = scenario.to_string_lossy();
+    let dir = TempDir::new("never-up");
+    let start = |id: &str, command: &str| {
+        let out = dir.path().to_string_lossy().into_owned();
+        let args = [
+            "run",
+            "--quiet",
+            "--overwrite",
+            "--run-id",
+            id,
+            "--out",
+            &out,
+            "--scenario",
+            &scenario,
+            "--mode",
+            "lockstep",
+            "--startup-timeout",
+            "3",
+            "--controller-cmd",
+            command,
+        ];
+        let out = hil(&args, SHORT);
+        assert!(
+            !out.status.success(),
+            "a run without a controller succeeded"
+        );
+        assert_nothing_left(id);
+        text(&out.stderr)
+    };
+
+    let id = run_id("never-up-silent");
+    let stderr = start(&id, "sleep 30");
+    assert!(
+        stderr.contains("did not come up within 3 s: no hello arrived, no node joined the run"),
+        "{stderr}"
+    );
+
+    // The built-in controller joined to another run id: its services are named for that
+    // run and live under that run's prefix.
+    let id = run_id("never-up-wrong-id");
+    let wrong = run_id("never-up-other");
+    let controller = bin_dir().join("controller");
+    let command = format!(
+        "{} --run-id {wrong} --scenario {scenario} --mode lockstep --startup-timeout 20",
+        controller.display()
+    );
+    let stderr = start(&id, &command);
+    runtime::namespace::remove_run_files(&wrong).expect("remove the other run's files");
+    assert_nothing_left(&wrong);
+    let expected = [
+        format!("under the prefix `hil_{wrong}_`"),
+        format!("`hil/{wrong}/"),
+        format!("must use the prefix `hil_{id}_` and the service names `hil/{id}/...`"),
+    ];
+    for needle in expected {
+        assert!(stderr.contains(&needle), "no `{needle}` in: {stderr}");
+    }
+}

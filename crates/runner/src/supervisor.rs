@@ -291,6 +291,7 @@ impl Session<'_> {
     }
 
     fn start(&mut self, process: Process) -> Result<()> {
+        let since = std::time::SystemTime::now();
         let (pid, timeout) = match (process, &self.plan.controller) {
             (Process::Controller, ControllerPlan::InPlant) => return Ok(()),
             (Process::Controller, ControllerPlan::ByHand { env, timeout }) => {
@@ -345,8 +346,15 @@ impl Session<'_> {
                 bail!("interrupted during start-up");
             }
             if Instant::now() > deadline {
+                let clue = match process {
+                    Process::Controller => format!(
+                        ": {}",
+                        runtime::startup_clue::startup_clue(&self.plan.run_id, since)
+                    ),
+                    _ => String::new(),
+                };
                 bail!(
-                    "{process}{who} did not come up within {:.0} s",
+                    "{process}{who} did not come up within {:.0} s{clue}",
                     timeout.as_secs_f64()
                 );
             }

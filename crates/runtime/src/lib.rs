@@ -11,7 +11,8 @@
 //! - [`link`], [`namespace`], [`run_files`]: the iceoryx2 wiring (node, ports, QoS), a
 //!   run's namespace (prefix, nodes alive or dead, cleanup) and its files (whose run,
 //!   whose user); [`peer_liveness`]: what a look at a peer's node tells;
-//!   [`stall_guard`]: a bound on iceoryx2 calls that could wait forever.
+//!   [`stall_guard`]: a bound on iceoryx2 calls that could wait forever;
+//!   [`startup_clue`]: what was seen of a peer that did not come up.
 //! - [`wait`]: how a process waits for the sample it needs next (event, spin, hybrid);
 //!   [`margin`]: how early it wakes before a sample or tick is due (adaptive).
 //! - [`clock`], [`realtime`]: `CLOCK_MONOTONIC` time, absolute sleeps, pinning,
@@ -54,6 +55,7 @@ pub mod reports;
 pub mod run_files;
 pub mod schedule;
 pub mod stall_guard;
+pub mod startup_clue;
 pub mod termination;
 pub mod timing;
 pub mod transport;

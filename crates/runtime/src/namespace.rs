@@ -40,9 +40,15 @@ pub fn local_id(run_id: &str) -> Result<String> {
 pub fn run_config(run_id: &str) -> Result<Config> {
     services::validate_run_id(run_id).map_err(|e| anyhow!(e))?;
     let id = local_id(run_id)?;
+    prefix_config(&services::run_prefix(&id))
+        .map_err(|e| anyhow!("run id `{run_id}` does not make a valid file prefix: {e}"))
+}
+
+/// The iceoryx2 config of the namespace with file prefix `prefix`, ours or not.
+fn prefix_config(prefix: &str) -> Result<Config> {
     let mut config = Config::default();
-    config.global.prefix = FileName::new(services::run_prefix(&id).as_bytes())
-        .map_err(|e| anyhow!("run id `{run_id}` does not make a valid file prefix: {e:?}"))?;
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("prefix `{prefix}`: {e:?}"))?;
     if std::env::var_os(run_files::ROOT_ENV).is_some() {
         let root = run_files::iceoryx_root();
         let path = iceoryx2::prelude::Path::new(root.as_os_str().as_encoded_bytes())
@@ -62,9 +68,17 @@ pub struct NodeInfo {
 
 /// Lists the nodes of a run (alive and dead).
 pub fn list_nodes(run_id: &str) -> Result<Vec<NodeInfo>> {
-    let config = run_config(run_id)?;
+    nodes_of(&run_config(run_id)?)
+}
+
+/// Lists the nodes under any iceoryx2 prefix (another program's, too).
+pub fn list_nodes_with_prefix(prefix: &str) -> Result<Vec<NodeInfo>> {
+    nodes_of(&prefix_config(prefix)?)
+}
+
+fn nodes_of(config: &Config) -> Result<Vec<NodeInfo>> {
     let mut nodes = Vec::new();
-    Node::<Ipc>::list(&config, |state| {
+    Node::<Ipc>::list(config, |state| {
         let (details, alive) = match &state {
             NodeState::Alive(view) => (view.details().clone(), true),
             NodeState::Dead(view) => (view.details().clone(), false),
