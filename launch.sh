@@ -22,7 +22,8 @@ if ! command -v cargo >/dev/null 2>&1; then
     echo "launch.sh: cargo is not installed; install a stable Rust toolchain first" >&2
     exit 1
 fi
-cargo build --release --quiet --workspace --bins
+# --lib: the client library (libhil_client.so) that C, C++ and Python controllers use.
+cargo build --release --quiet --workspace --bins --lib
 
 # A two-host role needs the zenoh bridge: its own workspace, built the first time a
 # role asks for it (a few minutes once; the default run never builds it).

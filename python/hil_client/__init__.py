@@ -31,7 +31,7 @@ def _one_line_errors(kind, value, tb, _default=sys.excepthook):
 
 sys.excepthook = _one_line_errors
 
-from . import contract, delay, messages, scenario  # noqa: E402
+from . import contract, delay, messages, native, scenario  # noqa: E402
 from .contract import ContractError  # noqa: E402
 from .run import (ControllerPorts, HilError, Run, die_with_supervisor,  # noqa: E402
                   minimise_timer_slack, mlockall)
@@ -47,22 +47,59 @@ def connect(settings: Settings = None, process: str = "controller") -> Run:
     return Run(CONTRACT, settings.run_id, settings.mode, process=process, wait=settings.wait)
 
 
+#: `HIL_CLIENT_BACKEND`: `native` (the client library), `iceoryx2` (iceoryx2-python,
+#: this package's own ports); unset, the library when it is found.
+BACKEND_ENV = "HIL_CLIENT_BACKEND"
+
+
+def _backend(name: str) -> str:
+    chosen = os.environ.get(BACKEND_ENV, "")
+    if chosen not in ("", "native", "iceoryx2"):
+        raise HilError(f"{BACKEND_ENV}={chosen}: expected native or iceoryx2")
+    if chosen:
+        return chosen
+    if native.library_path() is not None:
+        return "native"
+    print(f"{name}: note: {native.LIBRARY_FILE} not found, serving through iceoryx2-python "
+          f"(build it with `cargo build --release -p hil-client` for the faster path)",
+          file=sys.stderr)
+    return "iceoryx2"
+
+
 def main(make_controller, name: str = None) -> None:
     """Runs `make_controller(scenario)` as the controller of the run the environment
     names (`HIL_RUN_ID`, `HIL_SCENARIO`, `HIL_MODE`, ...) until the run ends."""
     name = name or os.path.basename(sys.argv[0])
+    settings = Settings.from_env()
+    backend = _backend(name)
+    lib = native.load() if backend == "native" else None
+    config = scenario.load(settings.scenario)
+    controller = make_controller(config)
+    if lib is not None:
+        # The library joins the run as the built-in controller does: signals, the
+        # supervisor's death, timer slack, mlockall, one live controller per run.
+        client = native.NativeController(lib, name)
+        braked = CONTRACT.bit("plant_flags", "BRAKED")
+        try:
+            end, answered = native.serve(controller, client, braked, name)
+        finally:
+            client.close()
+    else:
+        end, answered = _serve_iceoryx2(controller, config, settings, name)
+    if end == "interrupted":
+        raise HilError(f"interrupted after {answered} cycles")
+
+
+def _serve_iceoryx2(controller, config, settings: Settings, name: str):
     install_signal_handlers()
     die_with_supervisor()
     minimise_timer_slack()
-    settings = Settings.from_env()
     if settings.mlockall:
         try:
             mlockall()
         except OSError as e:
             print(f"{name}: warning: {e.strerror or e} (raise RLIMIT_MEMLOCK or run as root)",
                   file=sys.stderr)
-    config = scenario.load(settings.scenario)
-    controller = make_controller(config)
     run = connect(settings)
     alive, pid = run.peer("controller")
     if alive == "alive":
@@ -75,8 +112,7 @@ def main(make_controller, name: str = None) -> None:
     ports.close()
     write_stats(settings.out, name, answered, end, time.process_time() - cpu0,
                 time.monotonic() - wall0)
-    if end == "interrupted":
-        raise HilError(f"interrupted after {answered} cycles")
+    return end, answered
 
 
 __all__ = ["Answer", "CONTRACT", "ContractError", "ControllerPorts", "HilError", "Run",

@@ -28,14 +28,15 @@ CHECK_EVERY_NS = 20_000_000
 
 
 class Answer(NamedTuple):
-    """One sample's torque and what explains it (sequences of `dof` floats)."""
+    """One sample's torque and what explains it (sequences of `dof` floats). A torque
+    alone (the rest None) sends telemetry of zeros but `u`."""
 
     u: object
-    qd: object
-    e1: object
-    dhat: object
-    xhat: object
-    nominal_acc: object
+    qd: object = None
+    e1: object = None
+    dhat: object = None
+    xhat: object = None
+    nominal_acc: object = None
 
 
 class Settings(NamedTuple):
@@ -118,11 +119,12 @@ def serve(controller, ports: ControllerPorts, rate_hz: float, settings: Settings
             torque.received_ns = received_ns
             telemetry.t, telemetry.count = state.t, answered
             torque.u[:dof] = telemetry.u[:dof] = _floats(a.u)
-            telemetry.qd[:dof] = _floats(a.qd)
-            telemetry.e1[:dof] = _floats(a.e1)
-            telemetry.dhat[:dof] = _floats(a.dhat)
-            telemetry.xhat[:dof] = _floats(a.xhat)
-            telemetry.nominal_acc[:dof] = _floats(a.nominal_acc)
+            if a.qd is not None:
+                telemetry.qd[:dof] = _floats(a.qd)
+                telemetry.e1[:dof] = _floats(a.e1)
+                telemetry.dhat[:dof] = _floats(a.dhat)
+                telemetry.xhat[:dof] = _floats(a.xhat)
+                telemetry.nominal_acc[:dof] = _floats(a.nominal_acc)
             if injector:
                 injector.delay()
             ports.send(torque, telemetry)

@@ -17,7 +17,7 @@ from unittest import mock
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import hil_client  # noqa: E402
-from hil_client import contract, delay, messages  # noqa: E402
+from hil_client import contract, delay, messages, native  # noqa: E402
 from hil_client.scenario import Reference  # noqa: E402
 
 
@@ -108,6 +108,41 @@ class ContractCheck(unittest.TestCase):
         self.assertGreater(c.bit("plant_flags", "BRAKED"), 0)
         with self.assertRaises(contract.ContractError):
             c.value("Process", "no-such-process")
+
+
+class ClientLibrary(unittest.TestCase):
+    HEADER = pathlib.Path(__file__).resolve().parents[2] / "crates/client/include/hil_client.h"
+
+    def test_the_statuses_are_the_headers(self):
+        import re
+        declared = dict((name, int(value)) for name, value in
+                        re.findall(r"^\s*(HIL_[A-Z_]+) = (-?\d+),", self.HEADER.read_text(),
+                                   re.MULTILINE))
+        self.assertEqual(native.STATUS, declared)
+
+    def test_the_library_loads_with_every_prototype(self):
+        lib = native.load()
+        self.assertIsInstance(lib.hil_last_error(), bytes)
+        self.assertEqual(len(lib.hil_controller_send.argtypes), 3)
+
+    def test_a_missing_library_is_one_line_naming_the_variable(self):
+        with mock.patch.dict(os.environ, {native.LIBRARY_ENV: "/nonexistent/libhil_client.so"}):
+            with self.assertRaises(hil_client.HilError) as raised:
+                native.load()
+        self.assertIn("/nonexistent/libhil_client.so", str(raised.exception))
+
+    def test_opening_outside_a_run_names_the_missing_variable(self):
+        env = {k: v for k, v in os.environ.items() if not k.startswith("HIL_RUN")}
+        with mock.patch.dict(os.environ, env, clear=True):
+            with self.assertRaises(hil_client.HilError) as raised:
+                native.NativeController(native.load(), "test")
+        self.assertIn("HIL_RUN_ID", str(raised.exception))
+
+    def test_an_unknown_backend_is_refused(self):
+        with mock.patch.dict(os.environ, {hil_client.BACKEND_ENV: "grpc"}):
+            with self.assertRaises(hil_client.HilError) as raised:
+                hil_client._backend("test")
+        self.assertIn("expected native or iceoryx2", str(raised.exception))
 
 
 class DelaySpecs(unittest.TestCase):

@@ -19,9 +19,10 @@ pub const BINARIES: [&str; 6] = [
 ];
 
 /// The directory with the binaries of this build profile (`target/release` when the
-/// tests run with `--release`). `cargo test` builds the binaries of a package only for
-/// that package's own integration tests, so the harness runs `cargo build --bins` once
-/// (a no-op when they are up to date): tests never run stale binaries.
+/// tests run with `--release`), with the client library (`libhil_client.so`). `cargo
+/// test` builds the binaries of a package only for that package's own integration
+/// tests, so the harness runs `cargo build --bins --lib` once (a no-op when they are up
+/// to date): tests never run stale binaries.
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
@@ -34,7 +35,7 @@ pub fn bin_dir() -> &'static Path {
             .to_path_buf();
         let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
         cargo
-            .args(["build", "--quiet", "--bins", "--workspace"])
+            .args(["build", "--quiet", "--bins", "--lib", "--workspace"])
             .current_dir(workspace_dir());
         if dir.ends_with("release") {
             cargo.arg("--release");

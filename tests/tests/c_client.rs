@@ -6,28 +6,13 @@
 use hil_tests::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 use std::time::Duration;
 
 const LONG: Duration = Duration::from_secs(240);
 
-/// The directory holding `libhil_client.so` of this build profile, built once (a no-op
-/// when it is current): `--bins` builds no library of its own.
+/// The directory holding `libhil_client.so` (built with the binaries).
 fn library_dir() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let dir = bin_dir().to_path_buf();
-        let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-        cargo
-            .args(["build", "--quiet", "-p", "hil-client", "--lib"])
-            .current_dir(workspace_dir());
-        if dir.ends_with("release") {
-            cargo.arg("--release");
-        }
-        assert!(cargo.status().expect("run cargo build").success());
-        assert!(dir.join("libhil_client.so").exists(), "no libhil_client.so");
-        dir
-    })
+    bin_dir()
 }
 
 /// Whether `compiler` runs here.

@@ -68,12 +68,17 @@ fn python_unit_tests_pass() {
 
 /// The Python `smdob` in lockstep gives the built-in `smdob`'s torques: every cycle's
 /// torque and estimate within 1e-9 relative, and the summary's numbers too (measured:
-/// equal bit for bit). Also prints the Python loop's lockstep cycles/s.
+/// equal bit for bit), on the client library (both paper scenarios) and on
+/// iceoryx2-python (one). Also prints the Python loop's lockstep cycles/s.
 #[test]
 fn python_smdob_reproduces_the_builtin_smdob_in_lockstep_on_both_paper_scenarios() {
     let Some(python) = python() else { return };
     let _rt = realtime_lock();
-    for name in ["one_link", "two_link"] {
+    for (name, backend) in [
+        ("one_link", "native"),
+        ("two_link", "native"),
+        ("two_link", "iceoryx2"),
+    ] {
         let scenario = scenario(name);
         let scenario = scenario.to_string_lossy();
         let common = ["--scenario", &scenario, "--mode", "lockstep"];
@@ -93,10 +98,10 @@ fn python_smdob_reproduces_the_builtin_smdob_in_lockstep_on_both_paper_scenarios
             &id,
             foreign.path(),
             &[&common[..], &["--controller-cmd", &command]].concat(),
-            &[],
+            &[("HIL_CLIENT_BACKEND", backend)],
         );
         let wall = started.elapsed().as_secs_f64();
-        assert_success(&out, "the Python smdob");
+        assert_success(&out, &format!("the Python smdob on {backend}"));
         assert_nothing_left(&id);
         assert_processes_gone(foreign.path());
 
@@ -124,9 +129,16 @@ fn python_smdob_reproduces_the_builtin_smdob_in_lockstep_on_both_paper_scenarios
         assert_eq!(sb["recording"]["lost"], 0);
         let stats = controller_stats(foreign.path());
         let answered = stats["answered"].as_f64().unwrap();
+        // Only the library's stats count the wait's wake-ups: which path served.
+        assert_eq!(
+            stats.get("wake_ups").is_some(),
+            backend == "native",
+            "{backend}: {stats}"
+        );
+        assert_eq!(stats["controller"], "smdob.py");
         println!(
-            "{name}: {identical} of {} torques bit-identical; Python lockstep {:.0} cycles/s \
-             ({:.1} s in its loop, {wall:.1} s for the whole run)",
+            "{name} on {backend}: {identical} of {} torques bit-identical; Python lockstep \
+             {:.0} cycles/s ({:.1} s in its loop, {wall:.1} s for the whole run)",
             a.len(),
             answered / stats["wall_s"].as_f64().unwrap(),
             stats["wall_s"].as_f64().unwrap()
@@ -518,4 +530,42 @@ fn the_python_package_installs_with_pip_and_imports_outside_the_repository() {
         lines[0]
     );
     assert_eq!(lines[1], ipc_types::CONTRACT_VERSION.to_string());
+}
+
+/// A controller that joins the run's namespace but never says hello is named in the
+/// start-up error, with its pid, instead of "did not come up" alone.
+#[test]
+fn a_controller_that_joins_without_a_hello_is_named_in_the_start_up_error() {
+    let Some(python) = python() else { return };
+    let dir = TempDir::new("py-no-hello");
+    let script = dir.path().join("no_hello.py");
+    std::fs::write(
+        &script,
+        "import sys, time\nsys.path.insert(0, 'python')\nimport hil_client\n\
+         run = hil_client.connect()\ntime.sleep(30)\n",
+    )
+    .unwrap();
+    let id = run_id("py-no-hello");
+    let command = format!("{} {}", python.display(), script.display());
+    let out = hil_run(
+        &id,
+        &dir.path().join("run"),
+        &[
+            "--mode",
+            "lockstep",
+            "--startup-timeout",
+            "4",
+            "--controller-cmd",
+            &command,
+        ],
+        &[],
+    );
+    assert!(!out.status.success(), "a run without a hello succeeded");
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("node `controller` (pid ")
+            && stderr.contains("joined the run, but no hello from it arrived"),
+        "{stderr}"
+    );
+    assert_nothing_left(&id);
 }

@@ -98,6 +98,13 @@ int hil_controller_send(hil_controller_t *handle,
                         const hil_torque_t *torque,
                         const hil_telemetry_t *telemetry);
 
+// Names the controller in its stats file (`controller_stats_<pid>.json`): a script's
+// name where the executable is an interpreter's (default: the executable's file name).
+//
+// # Safety
+// `handle` is a live handle; `name` is a NUL-terminated string valid for the call.
+int hil_controller_set_name(hil_controller_t *handle, const char *name);
+
 // Leaves the run: the last telemetry, goodbye with the number of states answered,
 // `controller_stats_<pid>.json` under `HIL_OUT` when set; frees the handle (also when
 // the status is not `HIL_OK`). NULL is ignored.

@@ -35,6 +35,8 @@ pub struct HilController {
     /// Why serving ended, once it has.
     ended: Option<ServeEnd>,
     started: (u64, u64),
+    /// What the stats call this controller (default: the executable's file name).
+    name: Option<String>,
 }
 
 impl HilController {
@@ -58,6 +60,7 @@ impl HilController {
             checked_ns: now_ns(),
             ended: None,
             started: (process_cpu_ns(), now_ns()),
+            name: None,
         })
     }
 
@@ -180,7 +183,8 @@ impl HilController {
             wall_ns: now_ns() - wall0,
         };
         if let Some(dir) = &self.args.run.out {
-            run.stats(&self.args, &program_name())
+            let name = self.name.take().unwrap_or_else(program_name);
+            run.stats(&self.args, &name)
                 .write(dir)
                 .or_status(HilStatus::HIL_TRANSPORT)?;
         }
@@ -304,6 +308,28 @@ pub unsafe extern "C" fn hil_controller_send(
         with(handle, |c| {
             non_null(torque, "torque")?;
             c.send(&*torque, telemetry.as_ref())
+        })
+    }
+}
+
+/// Names the controller in its stats file (`controller_stats_<pid>.json`): a script's
+/// name where the executable is an interpreter's (default: the executable's file name).
+///
+/// # Safety
+/// `handle` is a live handle; `name` is a NUL-terminated string valid for the call.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_controller_set_name(
+    handle: *mut HilController,
+    name: *const c_char,
+) -> c_int {
+    // SAFETY: the caller's contract, passed on.
+    unsafe {
+        with(handle, |c| {
+            let name = optional_str(name, "name")?.ok_or_else(|| {
+                Failure::fixed(HilStatus::HIL_INVALID_ARGUMENT, c"`name` is NULL")
+            })?;
+            c.name = Some(name.to_string());
+            Ok(())
         })
     }
 }
