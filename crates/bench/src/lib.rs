@@ -13,6 +13,7 @@
 //! - [`hog`]: a CPU hog for the "under load" variants (and `stress-ng`, when installed).
 //! - [`host`]: the host's own floor beside every real-time run: cyclictest and a
 //!   clock-gap probe on the same cores, right before and right after it.
+//! - [`languages`]: the loop with its controller in C or Python on the client library.
 //! - [`viewer`]: what a live view (`hil top`) attached to a run costs its loop.
 //!
 //! The measuring side is the calling process (pinned to core 0 while it measures, its
@@ -30,6 +31,7 @@ pub mod floor;
 pub mod hog;
 pub mod host;
 pub mod iceoryx_raw;
+pub mod languages;
 pub mod loops;
 pub mod peer;
 pub mod periodic;

@@ -9,7 +9,7 @@ use crate::loops::{self, LoopResult, LoopSpec};
 use crate::report::{BenchReport, HostGroup, Lockstep, ProcessRun};
 use crate::{LatencyResult, RawWait, floor, iceoryx_raw, uds};
 use anyhow::{Context, Result};
-use runner::experiment::{DEFAULT_FIFO_PRIORITY, Experiment, RunMode};
+use runner::experiment::{ControllerSource, DEFAULT_FIFO_PRIORITY, Experiment, RunMode};
 use runner::run_dir;
 use runtime::margin::MarginMode;
 use runtime::reports::{ControllerStats, PlantTiming};
@@ -307,6 +307,18 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         // The live view attached (compare its misses with realtime-1000's).
         floored.watched_run("realtime-1000-viewer")?,
     ];
+    // The controller in C and in Python on the client library (realtime-1000 is the
+    // built-in one's row).
+    let (foreign, skipped) = crate::languages::available(&out);
+    for why in skipped {
+        eprintln!("bench: {why}");
+    }
+    for controller in foreign {
+        variants.push(floored.process_run(controller.row, 1000.0, |e| {
+            e.source = ControllerSource::Command(controller.command.clone());
+            e.controller = controller.label.to_string();
+        })?);
+    }
     // The adaptive margins against the fixed ones they adapt below, at the fastest rate
     // (where a fixed margin costs the most CPU).
     if let Some(&fastest) = opts.rates.iter().max() {

@@ -121,6 +121,7 @@ impl BenchReport {
             rules.extend(self.rules_at_10khz(r));
         }
         rules.extend(self.rules_of_margins());
+        rules.extend(self.rules_of_languages());
         rules.extend(self.rules_of_lockstep());
         rules
     }
@@ -312,6 +313,31 @@ impl BenchReport {
             ));
         }
         rules
+    }
+
+    /// A Python controller on the client library against the built-in one, same bench.
+    fn rules_of_languages(&self) -> Vec<Rule> {
+        let row = |name: &str| self.variants.iter().find(|v| v.name == name);
+        let (Some(builtin), Some(constant)) = (
+            self.at_rate(1000),
+            row(crate::languages::PYTHON_CONSTANT_ROW),
+        ) else {
+            return Vec::new();
+        };
+        let smdob = row(crate::languages::PYTHON_SMDOB_ROW).map_or("not run".to_string(), |r| {
+            format!("{} us", super::tables::f(r.p50_us))
+        });
+        vec![rule(
+            "1 kHz p50 of a Python constant-torque controller within 3x the built-in's",
+            constant.p50_us,
+            Bound::AtMost,
+            Some(3.0 * builtin.p50_us),
+            Unit::Us,
+            format!(
+                "built-in {} us; the Python smdob example {smdob}",
+                super::tables::f(builtin.p50_us)
+            ),
+        )]
     }
 
     fn rules_of_lockstep(&self) -> Vec<Rule> {
