@@ -102,15 +102,15 @@ class NativeController:
 
     def __init__(self, lib: ctypes.CDLL, name: str):
         self._lib = lib
-        self._handle = ctypes.c_void_p()
-        self._check(lib.hil_controller_open(None, None, ctypes.byref(self._handle)))
-        self._check(lib.hil_controller_set_name(self._handle, name.encode()))
+        self.handle = ctypes.c_void_p()
+        self._check(lib.hil_controller_open(None, None, ctypes.byref(self.handle)))
+        self._check(lib.hil_controller_set_name(self.handle, name.encode()))
         self.state = messages.State()
         self.torque = messages.Torque()
         self.telemetry = messages.Telemetry()
-        self._state_ref = ctypes.byref(self.state)
-        self._torque_ref = ctypes.byref(self.torque)
-        self._telemetry_ref = ctypes.byref(self.telemetry)
+        self.state_ref = ctypes.byref(self.state)
+        self.torque_ref = ctypes.byref(self.torque)
+        self.telemetry_ref = ctypes.byref(self.telemetry)
         self.q = np.ctypeslib.as_array(self.state.q)
         self.dq = np.ctypeslib.as_array(self.state.dq)
         self.u = np.ctypeslib.as_array(self.torque.u)
@@ -124,53 +124,66 @@ class NativeController:
         if status != OK:
             raise HilError(self.last_error() or f"status {status}")
 
-    def wait_state(self) -> int:
-        """The next state into `self.state`: `OK` or the status that ended the wait."""
-        return self._lib.hil_controller_wait_state_for(self._handle, FOREVER, self._state_ref)
-
-    def send(self, with_telemetry: bool) -> None:
-        telemetry = self._telemetry_ref if with_telemetry else None
-        self._check(self._lib.hil_controller_send(self._handle, self._torque_ref, telemetry))
+    def calls(self):
+        """(wait, send): `hil_controller_wait_state_for(handle, timeout_ns, state)` and
+        `hil_controller_send(handle, torque, telemetry)`, as the loop calls them."""
+        return self._lib.hil_controller_wait_state_for, self._lib.hil_controller_send
 
     def close(self) -> None:
-        if self._handle:
-            status = self._lib.hil_controller_close(self._handle)
-            self._handle = ctypes.c_void_p()
+        if self.handle:
+            status = self._lib.hil_controller_close(self.handle)
+            self.handle = ctypes.c_void_p()
             self._check(status)
 
 
 def serve(controller, client: NativeController, braked_bit: int, name: str):
     """Answers states until the run ends, the plant is lost, or a signal; returns
     (why it ended, states answered). The rules are the pure path's (`serve.serve`); the
-    library waits out `HIL_INJECT_DELAY` before each send."""
+    library waits out `HIL_INJECT_DELAY` before each send. The loop between a state and
+    its torque is the latency Python adds, so it binds everything it uses to locals."""
     dof = controller.dof
-    state, q, dq, u = client.state, client.q, client.dq, client.u
+    state = client.state
+    q, dq, u = client.q[:dof], client.dq[:dof], client.u[:dof]
+    claims = [(field, view[:dof]) for field, view in client.claims.items()]
     client.torque.dof = dof
-    claims = client.claims
-    answered, last_seq = 0, None
+    wait, send = client.calls()
+    handle, state_ref = client.handle, client.state_ref
+    torque_ref, telemetry_ref = client.torque_ref, client.telemetry_ref
+    answer, reset, resync = controller.answer, controller.reset, controller.resync
+    answered, next_seq = 0, 0
     while True:
-        status = client.wait_state()
+        status = wait(handle, FOREVER, state_ref)
         if status != OK:
-            if status == END_OF_RUN:
-                return "run ended", answered
-            if status == INTERRUPTED:
-                return "interrupted", answered
-            message = client.last_error()
-            if status == PLANT_LOST:
-                print(f"{name}: plant lost: {message}", file=sys.stderr)
-                return f"plant lost ({message})", answered
-            raise HilError(message or f"status {status}")
+            return _ended(client, status, answered, name)
         seq = state.seq
-        if last_seq is None and seq > 0 or state.flags & braked_bit:
-            controller.reset(dq[:dof].copy())
-        elif last_seq is not None and seq != last_seq + 1:
-            controller.resync(dq[:dof].copy())
-        a = controller.answer(state.t, q[:dof].copy(), dq[:dof].copy())
-        u[:dof] = a.u
-        explained = a.qd is not None
-        if explained:
-            for field in ("qd", "e1", "dhat", "xhat", "nominal_acc"):
-                claims[field][:dof] = getattr(a, field)
-        client.send(explained)
+        if seq != next_seq or state.flags & braked_bit:
+            # Joined mid-run or braked: restart; a gap: re-synchronise.
+            if answered == 0 or state.flags & braked_bit:
+                reset(dq.copy())
+            else:
+                resync(dq.copy())
+        a = answer(state.t, q.copy(), dq.copy())
+        u[:] = a.u
+        if a.qd is None:
+            status = send(handle, torque_ref, None)
+        else:
+            for field, view in claims:
+                view[:] = getattr(a, field)
+            status = send(handle, torque_ref, telemetry_ref)
+        if status != OK:
+            raise HilError(client.last_error() or f"status {status}")
         answered += 1
-        last_seq = seq
+        next_seq = seq + 1
+
+
+def _ended(client: NativeController, status: int, answered: int, name: str):
+    """(why serving ended, states answered) for a wait's status other than `OK`."""
+    if status == END_OF_RUN:
+        return "run ended", answered
+    if status == INTERRUPTED:
+        return "interrupted", answered
+    message = client.last_error()
+    if status == PLANT_LOST:
+        print(f"{name}: plant lost: {message}", file=sys.stderr)
+        return f"plant lost ({message})", answered
+    raise HilError(message or f"status {status}")
