@@ -136,6 +136,39 @@ fn quick_bench_writes_well_formed_results() {
     ] {
         assert_eq!(b["variants"][v]["cycles"], 1000, "{v}");
     }
+    // The controller in other languages, on the client library: C where a compiler is,
+    // Python where the venv is (both in CI), each a whole 1 kHz run; the Python
+    // constant-torque row is judged against the built-in one.
+    let mut foreign = Vec::new();
+    if std::process::Command::new("cc")
+        .arg("--version")
+        .output()
+        .is_ok()
+    {
+        foreign.push("realtime-1000-c-smdob");
+    } else {
+        cannot_run("the bench's C row needs cc");
+    }
+    if python().is_some() {
+        foreign.extend([
+            "realtime-1000-python-smdob",
+            "realtime-1000-python-constant",
+        ]);
+    }
+    for v in &foreign {
+        assert_eq!(
+            b["variants"][v]["cycles"], 1000,
+            "{v}: {}",
+            b["variants"][v]
+        );
+        ordered(&b["variants"][v], v);
+    }
+    let judged_python = b["targets"].as_array().unwrap().iter().any(|t| {
+        t["target"]
+            .as_str()
+            .is_some_and(|s| s.contains("Python constant-torque controller"))
+    });
+    assert_eq!(judged_python, python().is_some(), "{}", b["targets"]);
     let l = &b["lockstep"];
     for key in [
         "three_processes_cycles_per_s",
