@@ -1,13 +1,16 @@
 //! The simulated robot (pure logic, no IPC): the true rigid-body model, the external
 //! disturbance d(t), a fixed-step RK4 integrator, actuator saturation and the brake.
 //!
-//! [`PlantNode`] is the plant's side of a control cycle (the decision on the torque that
-//! arrived and the integration of the period), the one implementation every schedule and
-//! transport drives; [`Plant`] is the physics it integrates. Nothing called per cycle allocates: joint vectors
-//! are fixed arrays ([`Joints`]) whose entries beyond the model's `dof` stay 0.0.
+//! [`PlantNode`] is the simulated robot's side of a control cycle (the decision on the
+//! torque that arrived and the integration of the period) under every schedule and
+//! transport; [`Plant`] is the physics it integrates. It decides a cycle with
+//! [`CycleJudge`]. Nothing called per cycle
+//! allocates: joint vectors are fixed arrays ([`Joints`]) whose entries beyond the
+//! model's `dof` stay 0.0.
 
 pub mod disturbance;
 pub mod integrator;
+mod judge;
 mod misses;
 pub mod model;
 mod node;
@@ -16,6 +19,7 @@ pub mod safety;
 
 pub use disturbance::Disturbance;
 pub use integrator::rk4_step;
+pub use judge::{Acted, CycleJudge, Verdict};
 pub use model::{Dynamics, Model, OneLink, TwoLink, build};
 pub use node::PlantNode;
 pub use plant::Plant;

@@ -29,6 +29,20 @@ fn joints(values: &[f64]) -> Joints {
     out
 }
 
+/// Clips each of the first `dof` joints to `[-limit, limit]`; the flag says whether any
+/// joint was clipped. Entries beyond `dof` come out 0.0.
+#[inline]
+pub(crate) fn saturate(dof: usize, torque_limit: &Joints, u: &Joints) -> (Joints, bool) {
+    let mut out = [0.0; MAX_DOF];
+    let mut clipped = false;
+    for j in 0..dof {
+        let limit = torque_limit[j];
+        clipped |= u[j] > limit || u[j] < -limit;
+        out[j] = u[j].clamp(-limit, limit);
+    }
+    (out, clipped)
+}
+
 impl Plant {
     /// The plant a (validated) scenario describes, at its initial state, brake released.
     pub fn from_scenario(s: &Scenario) -> Plant {
@@ -91,14 +105,7 @@ impl Plant {
     /// Entries beyond `dof` come out 0.0. Non-finite input is the caller's to reject.
     #[inline]
     pub fn saturate(&self, u: &Joints) -> (Joints, bool) {
-        let mut out = [0.0; MAX_DOF];
-        let mut clipped = false;
-        for j in 0..self.dof {
-            let limit = self.torque_limit[j];
-            clipped |= u[j] > limit || u[j] < -limit;
-            out[j] = u[j].clamp(-limit, limit);
-        }
-        (out, clipped)
+        saturate(self.dof, &self.torque_limit, u)
     }
 
     /// `d(t)`.

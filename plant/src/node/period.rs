@@ -4,9 +4,27 @@
 use crate::safety::Decision;
 use crate::{Joints, MAX_DOF, Plant};
 
+/// What a period's plan needs of the actuators: their limit and the period's length.
+pub(crate) trait Actuators {
+    /// Clips each joint to its limit; the flag says whether any joint was clipped.
+    fn saturate(&self, u: &Joints) -> (Joints, bool);
+    /// The control period (s).
+    fn period(&self) -> f64;
+}
+
+impl Actuators for Plant {
+    fn saturate(&self, u: &Joints) -> (Joints, bool) {
+        Plant::saturate(self, u)
+    }
+
+    fn period(&self) -> f64 {
+        Plant::period(self)
+    }
+}
+
 /// What holds the joints over part of a period.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Phase {
+pub(crate) enum Phase {
     /// This (saturated) actuator torque acts.
     Torque(Joints),
     /// The brake locks the joints.
@@ -14,7 +32,7 @@ pub(super) enum Phase {
 }
 
 impl Phase {
-    pub(super) fn torque(self) -> Joints {
+    pub(crate) fn torque(self) -> Joints {
         match self {
             Phase::Torque(u) => u,
             Phase::Locked => [0.0; MAX_DOF],
@@ -24,18 +42,18 @@ impl Phase {
 
 /// How a period is spent: `before` from its start to `at_s`, `after` from there to its end.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Period {
-    pub(super) at_s: f64,
-    pub(super) before: Phase,
-    pub(super) after: Phase,
+pub(crate) struct Period {
+    pub(crate) at_s: f64,
+    pub(crate) before: Phase,
+    pub(crate) after: Phase,
     /// The accepted torque was clipped at the actuator limit.
-    pub(super) saturated: bool,
+    pub(crate) saturated: bool,
 }
 
 impl Period {
     /// The torque this cycle stands for: what acts after the decision, or before it when
     /// the decision comes at the very end (a brake at the deadline of the next tick).
-    pub(super) fn acting(&self) -> Joints {
+    pub(crate) fn acting(&self) -> Joints {
         if self.at_s > 0.0 && self.after == Phase::Locked && self.before != Phase::Locked {
             self.before.torque()
         } else {
@@ -46,8 +64,8 @@ impl Period {
 
 /// The period a decision gives: `accepted` is the torque that arrived (for `Apply` and
 /// `Rearm`), acting from `at_s`; `previous` the torque acting so far.
-pub(super) fn plan(
-    plant: &Plant,
+pub(crate) fn plan(
+    plant: &impl Actuators,
     decision: Decision,
     accepted: Option<Joints>,
     at_s: f64,
@@ -87,7 +105,7 @@ pub(super) fn plan(
 }
 
 /// Integrates the period starting at `t`; the brake engages or releases at `at_s`.
-pub(super) fn integrate(plant: &mut Plant, t: f64, period: &Period) {
+pub(crate) fn integrate(plant: &mut Plant, t: f64, period: &Period) {
     let length = plant.period();
     let run = |plant: &mut Plant, from: f64, dt: f64, phase: Phase| {
         if let Phase::Torque(u) = phase {

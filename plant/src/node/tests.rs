@@ -1,5 +1,6 @@
 use super::*;
-use ipc_types::messages::{StampFault, Torque};
+use crate::safety::Decision;
+use ipc_types::messages::{EventKind, StampFault, Torque, cycle_flags};
 use period::{Period, Phase};
 use runtime::node::Answer;
 
