@@ -3,8 +3,9 @@
 //!
 //! [`PlantNode`] is the simulated robot's side of a control cycle (the decision on the
 //! torque that arrived and the integration of the period) under every schedule and
-//! transport; [`Plant`] is the physics it integrates. It decides a cycle with
-//! [`CycleJudge`]. Nothing called per cycle
+//! transport; [`Plant`] is the physics it integrates. [`RobotNode`] is the same side for
+//! a robot the framework does not simulate ([`Robot`]: a driver's read-state and
+//! write-torque). Both decide a cycle with [`CycleJudge`]. Nothing called per cycle
 //! allocates: joint vectors are fixed arrays ([`Joints`]) whose entries beyond the
 //! model's `dof` stay 0.0.
 
@@ -15,6 +16,7 @@ mod misses;
 pub mod model;
 mod node;
 mod plant;
+mod robot;
 pub mod safety;
 
 pub use disturbance::Disturbance;
@@ -23,6 +25,7 @@ pub use judge::{Acted, CycleJudge, Verdict};
 pub use model::{Dynamics, Model, OneLink, TwoLink, build};
 pub use node::PlantNode;
 pub use plant::Plant;
+pub use robot::{Robot, RobotCommand, RobotNode, RobotTruth};
 
 /// The most joints a plant may have: the message contract's.
 pub use ipc_types::MAX_DOF;

@@ -16,7 +16,7 @@
 //! In lockstep no clock enters the physics: a torque acts from a fixed instant into its
 //! period, the latency model (0 by default: the whole period).
 //!
-//! The judgement itself is [`CycleJudge`]'s.
+//! The judgement itself is [`CycleJudge`]'s, shared with [`crate::RobotNode`].
 
 use crate::judge::{Acted, CycleJudge};
 use crate::safety::{FaultPolicy, HoldThenBrake};
