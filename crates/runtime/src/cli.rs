@@ -180,29 +180,31 @@ pub struct MonitorArgs {
     pub no_figures: bool,
 }
 
-/// The command-line arguments that parse back into `args`: `--field-name value` for
-/// every set field (`true` flags alone, unset options and `false` flags omitted); a
-/// nested struct (clap's `flatten`) contributes its own fields.
-pub fn to_argv<T: Serialize>(args: &T) -> Vec<String> {
-    fn push(fields: serde_json::Map<String, serde_json::Value>, argv: &mut Vec<String>) {
+/// The set fields of `args` by option name (`field_name` as `field-name`): a value, or
+/// `None` for a `true` flag (unset options and `false` flags omitted); a nested struct
+/// (clap's `flatten`) contributes its own fields, a repeatable option one entry a value.
+pub fn to_fields<T: Serialize>(args: &T) -> Vec<(String, Option<String>)> {
+    fn push(
+        fields: serde_json::Map<String, serde_json::Value>,
+        out: &mut Vec<(String, Option<String>)>,
+    ) {
         for (name, value) in fields {
-            let flag = format!("--{}", name.replace('_', "-"));
+            let name = name.replace('_', "-");
             match value {
                 serde_json::Value::Null | serde_json::Value::Bool(false) => {}
-                serde_json::Value::Bool(true) => argv.push(flag),
-                serde_json::Value::String(s) => argv.extend([flag, s]),
-                serde_json::Value::Object(nested) => push(nested, argv),
-                // A repeatable option: the flag once per value.
+                serde_json::Value::Bool(true) => out.push((name, None)),
+                serde_json::Value::String(s) => out.push((name, Some(s))),
+                serde_json::Value::Object(nested) => push(nested, out),
                 serde_json::Value::Array(values) => {
                     for value in values {
                         let text = match value {
                             serde_json::Value::String(s) => s,
                             other => other.to_string(),
                         };
-                        argv.extend([flag.clone(), text]);
+                        out.push((name.clone(), Some(text)));
                     }
                 }
-                other => argv.extend([flag, other.to_string()]),
+                other => out.push((name, Some(other.to_string()))),
             }
         }
     }
@@ -210,8 +212,20 @@ pub fn to_argv<T: Serialize>(args: &T) -> Vec<String> {
     let serde_json::Value::Object(fields) = value else {
         panic!("command-line arguments must be a struct");
     };
+    let mut out = Vec::new();
+    push(fields, &mut out);
+    out
+}
+
+/// The command-line arguments that parse back into `args`: `--field-name value` for
+/// every set field (`true` flags alone, unset options and `false` flags omitted); a
+/// nested struct (clap's `flatten`) contributes its own fields.
+pub fn to_argv<T: Serialize>(args: &T) -> Vec<String> {
     let mut argv = Vec::new();
-    push(fields, &mut argv);
+    for (name, value) in to_fields(args) {
+        argv.push(format!("--{name}"));
+        argv.extend(value);
+    }
     argv
 }
 

@@ -11,6 +11,19 @@ use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 
+/// Creates `dir` if need be and checks that a file can be created in it, so a run whose
+/// output cannot be written fails before its first cycle rather than at its end.
+pub fn check_writable_dir(dir: &Path) -> anyhow::Result<()> {
+    use anyhow::Context;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+    let probe = dir.join(".plant-write-test");
+    create_new(&probe)
+        .with_context(|| format!("output directory {} is not writable", dir.display()))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
 /// Creates `path`, which must not exist yet (not even as a dangling link), for writing.
 pub fn create_new(path: &Path) -> io::Result<File> {
     OpenOptions::new()

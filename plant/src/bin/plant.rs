@@ -2,19 +2,15 @@
 //! node under the lockstep or the clocked schedule, its state and torque over the run's
 //! transport (iceoryx2, a Unix socket, or the controller called in place).
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Parser;
 use controller::{Controller, ControllerNode};
 use plant::PlantNode;
 use runtime::cli::{ExitWith, PlantArgs, run_main};
 use runtime::clock::now_ns;
-use runtime::deploy::{LoopSpec, PlantSetup, ScheduleTiming, Transport, run_plant};
+use runtime::deploy::{PlantSetup, Transport, run_plant};
 use runtime::mode::Mode;
-use runtime::schedule::Clocked;
-use runtime::transport::iceoryx::WaitConfig;
-use std::path::Path;
 use std::process::ExitCode;
-use std::time::Duration;
 
 fn main() -> ExitCode {
     run_main("plant", || run(PlantArgs::parse()))
@@ -23,14 +19,13 @@ fn main() -> ExitCode {
 fn run(args: PlantArgs) -> Result<()> {
     let scenario = scenario::Scenario::load(&args.run.scenario)?;
     if let Some(dir) = &args.run.out {
-        check_writable(dir)?;
+        runtime::out_file::check_writable_dir(dir)?;
     }
     if args.latency.is_some() && args.run.mode != Mode::Lockstep {
         bail!("--latency is a lockstep latency model; in real time the latency is measured");
     }
-    let spec = LoopSpec::of_run(args.run.mode, args.looping.transport);
     // Over `local` the plant calls the controller in place, in its own thread.
-    let in_place = match (spec.transport, &args.controller) {
+    let in_place = match (args.looping.transport, &args.controller) {
         (Transport::Local, Some(name)) => {
             let instance_id = runtime::link::instance_id();
             let control = Controller::from_scenario(&scenario, name)?;
@@ -47,27 +42,7 @@ fn run(args: PlantArgs) -> Result<()> {
         ),
         (_, None) => None,
     };
-    let setup = PlantSetup {
-        spec,
-        run_id: args.run.run_id.clone(),
-        realtime: args.looping.realtime_request(),
-        wait: WaitConfig {
-            strategy: args.looping.wait,
-            spin_ns: args.run.mode.hybrid_spin_ns(args.torque_spin_us * 1000),
-            wake_early_ns: 0,
-            margin: args.looping.margin,
-        },
-        expect_monitor: args.expect_monitor,
-        startup_timeout: Duration::from_secs_f64(args.run.startup_timeout),
-        timing: ScheduleTiming {
-            lockstep_timeout: Duration::from_secs_f64(args.lockstep_timeout),
-            clocked: Clocked {
-                tick_spin_ns: args.tick_spin_us * 1000,
-                margin: args.looping.margin,
-                ..Clocked::default()
-            },
-        },
-    };
+    let setup = PlantSetup::from_args(&args);
     let mut node = PlantNode::from_scenario(&scenario)
         .with_lockstep_latency(args.latency.unwrap_or_default().0);
     let run = run_plant(&setup, &mut node, in_place, |node, run| {
@@ -97,15 +72,5 @@ fn run(args: PlantArgs) -> Result<()> {
         }
         .into());
     }
-    Ok(())
-}
-
-fn check_writable(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
-    let probe = dir.join(".plant-write-test");
-    runtime::out_file::create_new(&probe)
-        .with_context(|| format!("output directory {} is not writable", dir.display()))?;
-    let _ = std::fs::remove_file(probe);
     Ok(())
 }

@@ -3,13 +3,14 @@
 //! and the end of the run (report, run end, waiting for the peers' goodbyes).
 
 use super::{LoopSpec, ScheduleTiming, Transport, socket};
+use crate::cli::PlantArgs;
 use crate::clock::process_cpu_ns;
 use crate::link::{self, Link};
 use crate::namespace::PeerState;
 use crate::node::{Answer, AnswerWait, ControllerCycle, PlantCycle};
 use crate::realtime::{RealtimeReport, RealtimeRequest};
 use crate::reports::WakeUps;
-use crate::schedule::RunEnd;
+use crate::schedule::{Clocked, RunEnd};
 use crate::transport::direct::Direct;
 use crate::transport::iceoryx::{self, Control, IoxPlantPort, WaitConfig};
 use crate::transport::monitoring::Outgoing;
@@ -32,6 +33,34 @@ pub struct PlantSetup {
     pub expect_monitor: bool,
     pub startup_timeout: Duration,
     pub timing: ScheduleTiming,
+}
+
+impl PlantSetup {
+    /// The loop a plant's command line asks for (the built-in plant's and an external
+    /// one's, which reads the same parameters from its environment).
+    pub fn from_args(args: &PlantArgs) -> PlantSetup {
+        PlantSetup {
+            spec: LoopSpec::of_run(args.run.mode, args.looping.transport),
+            run_id: args.run.run_id.clone(),
+            realtime: args.looping.realtime_request(),
+            wait: WaitConfig {
+                strategy: args.looping.wait,
+                spin_ns: args.run.mode.hybrid_spin_ns(args.torque_spin_us * 1000),
+                wake_early_ns: 0,
+                margin: args.looping.margin,
+            },
+            expect_monitor: args.expect_monitor,
+            startup_timeout: Duration::from_secs_f64(args.run.startup_timeout),
+            timing: ScheduleTiming {
+                lockstep_timeout: Duration::from_secs_f64(args.lockstep_timeout),
+                clocked: Clocked {
+                    tick_spin_ns: args.tick_spin_us * 1000,
+                    margin: args.looping.margin,
+                    ..Clocked::default()
+                },
+            },
+        }
+    }
 }
 
 /// How the plant's loop went.
