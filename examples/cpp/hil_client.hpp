@@ -1,5 +1,5 @@
 // A thin C++ wrapper of the hil client library's C ABI (hil_client.h): one class per
-// handle, which frees it in its destructor. Errors throw hil::Error (the status and
+// handle, which frees it in its destructor, and run_plant for a robot's driver. Errors throw hil::Error (the status and
 // hil_last_error()); the ends of a run are not errors: Controller::wait returns false
 // and Controller::ended() says which (HIL_END_OF_RUN, HIL_PLANT_LOST,
 // HIL_INTERRUPTED, HIL_TIMEOUT). Neither class is copyable; each is used by one thread at a time.
@@ -42,6 +42,9 @@ public:
         double value;
         check(hil_scenario_gain(h_, section, key, &value), "gain");
         return value;
+    }
+    void initial_state(double *q, double *dq) const {
+        check(hil_scenario_initial_state(h_, q, dq), "initial state");
     }
     void reference(double t, double *qd, double *dqd, double *ddqd) const {
         check(hil_scenario_reference(h_, t, qd, dqd, ddqd), "reference");
@@ -105,5 +108,35 @@ private:
     hil_controller_t *h_ = nullptr;
     int ended_ = HIL_OK;
 };
+
+// Runs `robot` as the run's plant until the run ends (hil_plant_run). `Robot` has
+//   bool read_state(uint64_t k, double t, uint32_t dof, double *q, double *dq);
+//   bool write_torque(const hil_robot_command_t &command, hil_robot_truth_t &truth);
+// called from this thread, one cycle at a time; false (or an exception, which never
+// crosses the C ABI) stops the run. Returns HIL_OK, or HIL_INTERRUPTED (SIGINT,
+// SIGTERM, SIGHUP); throws Error otherwise (HIL_ROBOT when a call failed).
+template <typename Robot>
+int run_plant(Robot &robot, const char *run_id = nullptr, const char *scenario = nullptr) {
+    struct Calls {
+        static int read_state(void *user, uint64_t k, double t, uint32_t dof, double *q, double *dq) {
+            try {
+                return static_cast<Robot *>(user)->read_state(k, t, dof, q, dq) ? 0 : 1;
+            } catch (...) {
+                return 2;
+            }
+        }
+        static int write_torque(void *user, const hil_robot_command_t *command, hil_robot_truth_t *truth) {
+            try {
+                return static_cast<Robot *>(user)->write_torque(*command, *truth) ? 0 : 1;
+            } catch (...) {
+                return 2;
+            }
+        }
+    };
+    hil_robot_t callbacks{&robot, &Calls::read_state, &Calls::write_torque};
+    int status = hil_plant_run(run_id, scenario, &callbacks);
+    if (status != HIL_INTERRUPTED) check(status, "running the robot");
+    return status;
+}
 
 }  // namespace hil

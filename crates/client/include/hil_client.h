@@ -1,6 +1,7 @@
 /*
- * The hil client library's C ABI: a controller joined to a run, and the scenario as
- * plain data. Generated from crates/client/src by cbindgen: do not edit.
+ * The hil client library's C ABI: a controller joined to a run, a robot run as the
+ * run's plant, and the scenario as plain data. Generated from crates/client/src by
+ * cbindgen: do not edit.
  * docs/CONTRACT.md ("The C ABI") explains every call; examples/c/ uses them.
  *
  * Every function returns an int status: HIL_OK (0) or a negative hil_status_t;
@@ -12,6 +13,27 @@
 
 #include <stdint.h>
 #include "hil_contract.h"
+
+// `hil_robot_command_t.decision`: the torque that arrived acts.
+#define HIL_DECISION_APPLY 0
+
+// A tolerated miss: the last accepted torque keeps acting.
+#define HIL_DECISION_HOLD 1
+
+// Too many misses: engage the brake at `at_s` (the held torque acts until then).
+#define HIL_DECISION_ENGAGE_BRAKE 2
+
+// The brake stays engaged.
+#define HIL_DECISION_STAY_BRAKED 3
+
+// An announced controller proved itself: release the brake at `at_s` and apply `u`.
+#define HIL_DECISION_REARM 4
+
+// `hil_robot_truth_t.known`: `qdd` holds the joints' acceleration.
+#define HIL_TRUTH_QDD 1
+
+// `hil_robot_truth_t.known`: `disturbance` holds the external disturbance.
+#define HIL_TRUTH_DISTURBANCE 2
 
 // The status every `hil_*` function returns, as an `int`. The waits' outcomes other
 // than a state come first; the errors are -10 and below.
@@ -40,6 +62,9 @@ typedef enum {
   HIL_ORDER = -14,
   // A defect of the library (it panicked); the handle should not be used again.
   HIL_PANIC = -15,
+  // A robot callback returned non-zero, or measured a state that is not finite: the
+  // plant stopped the run there.
+  HIL_ROBOT = -16,
 } hil_status_t;
 
 // A controller joined to a run (opaque): created by `hil_controller_open`, closed
@@ -49,6 +74,59 @@ typedef struct hil_controller_t hil_controller_t;
 // A loaded scenario (opaque): created by `hil_scenario_open`, freed by
 // `hil_scenario_free`. One thread at a time (the URDF model keeps a per-`q` factor).
 typedef struct hil_scenario_t hil_scenario_t;
+
+// What the robot does over cycle `k`'s period, once the library has judged the
+// cycle's torque exactly as the built-in plant judges it. A real arm applies `u` (or
+// locks its brake) on receipt; a simulator splits the period at `at_s`, `u_before`
+// (or the lock) acting until then. Torques are saturated at the scenario's limits;
+// entries beyond `dof` are 0.
+typedef struct {
+  // The cycle.
+  uint64_t k;
+  // Its time (s).
+  double t;
+  uint32_t dof;
+  // `HIL_DECISION_*`.
+  uint32_t decision;
+  // The instant the decision acts at, seconds into the period (0: from its start).
+  double at_s;
+  // 1: the joints are locked (braked) until `at_s`; `u_before` is then 0.
+  uint32_t locked_before;
+  // 1: the joints are locked from `at_s` on; `u` is then 0.
+  uint32_t locked;
+  // 1: the accepted torque was clipped at the actuator limit.
+  uint32_t saturated;
+  uint32_t _reserved;
+  // The torque acting until `at_s`.
+  double u_before[HIL_MAX_DOF];
+  // The torque acting from `at_s` to the end of the period.
+  double u[HIL_MAX_DOF];
+} hil_robot_command_t;
+
+// What the robot may know of a cycle besides its encoders, for the monitor's ground
+// truth: set `known` to the `HIL_TRUTH_*` bits of the arrays it filled (zeroed before
+// the call; what is not known is recorded as zeros).
+typedef struct {
+  uint32_t known;
+  uint32_t _reserved;
+  // The joints' acceleration at the cycle's state.
+  double qdd[HIL_MAX_DOF];
+  // The external disturbance at the cycle's time.
+  double disturbance[HIL_MAX_DOF];
+} hil_robot_truth_t;
+
+// A robot's driver: its two callbacks and the pointer they are given. Both run in the
+// loop's thread, on the cycle's path: neither may block for long, and neither may
+// throw or unwind.
+typedef struct {
+  void *user;
+  // The measured state at tick `k` (time `t`): `dof` entries of `q` and `dq` (arrays
+  // of `HIL_MAX_DOF`, zeroed). 0 on success; anything else ends the run.
+  int (*read_state)(void *user, uint64_t k, double t, uint32_t dof, double *q, double *dq);
+  // Acts on cycle `command->k`'s decision; may fill `truth`. 0 on success; anything
+  // else ends the run.
+  int (*write_torque)(void *user, const hil_robot_command_t *command, hil_robot_truth_t *truth);
+} hil_robot_t;
 
 #ifdef __cplusplus
 extern "C" {
@@ -105,6 +183,27 @@ int hil_controller_send(hil_controller_t *handle,
 // # Safety
 // `handle` is null or a live handle, not used after this call.
 int hil_controller_close(hil_controller_t *handle);
+
+// Runs the robot as the plant of the run `hil run --plant-cmd` started this process
+// for, and returns at the end of the run. `run_id` and `scenario` (NULL: `HIL_RUN_ID`
+// and `HIL_SCENARIO`), the rest from the environment (`HIL_MODE`, `HIL_CPU`,
+// `HIL_FIFO`, `HIL_OUT`, ...: docs/CONTRACT.md; unset, the built-in plant's
+// defaults). Like the built-in plant it pins itself and takes SCHED_FIFO as asked,
+// handles SIGINT, SIGTERM and SIGHUP, dies with the run's supervisor, waits for the
+// controller (and monitor), ticks every cycle, judges every torque, holds and brakes,
+// publishes the truth and the events, and writes `plant_timing.json` under `HIL_OUT`.
+//
+// `HIL_OK` at the end of the run; `HIL_ROBOT` when a callback returned non-zero or
+// measured a state that is not finite (no callback is made after that: the robot's
+// own safety takes over); `HIL_INTERRUPTED`; `HIL_ENVIRONMENT`, `HIL_SCENARIO`,
+// `HIL_TRANSPORT` (no controller in time, a live plant already) before or during the
+// run. `hil_last_error()` says what happened.
+//
+// # Safety
+// `run_id` and `scenario` are null or NUL-terminated strings; `robot` points to a
+// valid `hil_robot_t` whose callbacks may be called with its `user` until the call
+// returns.
+int hil_plant_run(const char *run_id, const char *scenario, const hil_robot_t *robot);
 
 // Loads the scenario file `path` (NULL: the `HIL_SCENARIO` of the run) and checks its
 // gains; `*out` is the handle, to be freed with `hil_scenario_free`. An error names
@@ -167,6 +266,13 @@ int hil_scenario_gain(const hil_scenario_t *handle,
                       const char *section,
                       const char *key,
                       double *out);
+
+// The plant's initial state, `plant.initial_q` and `plant.initial_dq` (a robot's
+// simulator starts there).
+//
+// # Safety
+// `handle` is a live handle; `q` and `dq` each have room for `dof` doubles.
+int hil_scenario_initial_state(const hil_scenario_t *handle, double *q, double *dq);
 
 // The actuator limit per joint (N m), `plant.torque_limit`: beyond it the plant
 // saturates a torque.

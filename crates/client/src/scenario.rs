@@ -257,6 +257,34 @@ pub unsafe extern "C" fn hil_scenario_gain(
     }
 }
 
+/// The plant's initial state, `plant.initial_q` and `plant.initial_dq` (a robot's
+/// simulator starts there).
+///
+/// # Safety
+/// `handle` is a live handle; `q` and `dq` each have room for `dof` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_scenario_initial_state(
+    handle: *const HilScenario,
+    q: *mut f64,
+    dq: *mut f64,
+) -> c_int {
+    // SAFETY: the caller's contract, passed on.
+    unsafe {
+        with(handle, |s| {
+            let (mut q0, mut dq0) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+            let plant = &s.scenario.plant;
+            for (o, v) in q0.iter_mut().zip(&plant.initial_q) {
+                *o = *v;
+            }
+            for (o, v) in dq0.iter_mut().zip(&plant.initial_dq) {
+                *o = *v;
+            }
+            s.write(&q0, q, "q")?;
+            s.write(&dq0, dq, "dq")
+        })
+    }
+}
+
 /// The actuator limit per joint (N m), `plant.torque_limit`: beyond it the plant
 /// saturates a torque.
 ///

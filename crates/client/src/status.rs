@@ -37,6 +37,9 @@ pub enum HilStatus {
     HIL_ORDER = -14,
     /// A defect of the library (it panicked); the handle should not be used again.
     HIL_PANIC = -15,
+    /// A robot callback returned non-zero, or measured a state that is not finite: the
+    /// plant stopped the run there.
+    HIL_ROBOT = -16,
 }
 
 /// A failed call: its status and message.
