@@ -100,6 +100,9 @@ pub struct Experiment {
     /// The built-in controller to run, or the name an external one has in the summary.
     pub controller: String,
     pub source: ControllerSource,
+    /// The user's command run in place of the built-in plant (split into words like a
+    /// shell, run without one), e.g. a robot's driver on the client library.
+    pub plant_cmd: Option<String>,
     pub mode: RunMode,
     /// Default: `runs/<run-id>/`.
     pub out: Option<PathBuf>,
@@ -152,6 +155,7 @@ impl Experiment {
             overrides: Overrides::default(),
             controller: controller.to_string(),
             source: ControllerSource::Builtin,
+            plant_cmd: None,
             mode,
             out: None,
             overwrite: false,

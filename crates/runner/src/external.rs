@@ -1,6 +1,6 @@
-//! A controller that is not built in: the user's command, started by the supervisor in
-//! place of the `controller` binary, or a process started by hand that the run waits
-//! for. Either speaks the message contract (docs/CONTRACT.md) and learns its run from
+//! A controller or a plant that is not built in: the user's command, started by the
+//! supervisor in place of the `controller` (or `plant`) binary, or a controller started
+//! by hand that the run waits for. Either speaks the message contract (docs/CONTRACT.md) and learns its run from
 //! the environment `runtime::external_env` builds; the supervisor applies the real-time
 //! knobs to the command's process from outside, since it cannot be given our options.
 
@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 pub use runtime::external_env::{
     BIN_ENV, INJECT_DELAY_ENV, MLOCKALL_ENV, MODE_ENV, OUT_ENV, RUN_ID_ENV, SCENARIO_ENV,
-    STARTUP_TIMEOUT_ENV, WAIT_ENV, environment,
+    STARTUP_TIMEOUT_ENV, WAIT_ENV, environment, plant_environment, plant_variables,
 };
 
 /// The environment as shell assignments, for the message that tells a user how to start
@@ -36,8 +36,9 @@ fn shell_quote(value: &str) -> String {
 /// Splits a command into words as a shell would (blanks separate words; `'...'` is
 /// literal; `"..."` keeps blanks and takes `\"`, `\\`; `\` escapes one character), but
 /// runs no shell: no expansion, pipes or `&&`. The first word is the program, which then
-/// is the process the supervisor signals for the run's faults.
-pub fn split_command(command: &str) -> Result<Vec<String>, String> {
+/// is the process the supervisor signals for the run's faults. `what` names the command
+/// in an error (`the controller command`).
+pub fn split_command(command: &str, what: &str) -> Result<Vec<String>, String> {
     let mut words = Vec::new();
     let mut word: Option<String> = None;
     let mut chars = command.chars();
@@ -85,13 +86,14 @@ pub fn split_command(command: &str) -> Result<Vec<String>, String> {
     }
     words.extend(word);
     if words.is_empty() {
-        return Err("the controller command is empty".to_string());
+        return Err(format!("{what} is empty"));
     }
     Ok(words)
 }
 
 /// The program a command's first word names: a path as given, or found on `PATH`.
-pub fn find_program(program: &str) -> Result<PathBuf, String> {
+/// `what` names the command in an error.
+pub fn find_program(program: &str, what: &str) -> Result<PathBuf, String> {
     let executable = |p: &Path| {
         use std::os::unix::fs::PermissionsExt;
         p.metadata()
@@ -102,9 +104,7 @@ pub fn find_program(program: &str) -> Result<PathBuf, String> {
         return if executable(&path) {
             Ok(path)
         } else {
-            Err(format!(
-                "controller command: `{program}` is not an executable file"
-            ))
+            Err(format!("{what}: `{program}` is not an executable file"))
         };
     }
     std::env::var_os("PATH")
@@ -112,7 +112,7 @@ pub fn find_program(program: &str) -> Result<PathBuf, String> {
         .flat_map(std::env::split_paths)
         .map(|dir| dir.join(program))
         .find(|p| executable(p))
-        .ok_or_else(|| format!("controller command: `{program}` is not found on PATH"))
+        .ok_or_else(|| format!("{what}: `{program}` is not found on PATH"))
 }
 
 /// What the summary calls the command's controller: the file name of its last word
@@ -203,7 +203,7 @@ mod tests {
 
     #[test]
     fn commands_split_into_words_like_a_shell() {
-        let words = |c: &str| split_command(c).unwrap();
+        let words = |c: &str| split_command(c, "the command").unwrap();
         assert_eq!(
             words("python3 examples/python/smdob.py"),
             ["python3", "examples/python/smdob.py"]
@@ -213,16 +213,19 @@ mod tests {
             ["prog", "a b", r#"c "d" \x"#, "e f", ""]
         );
         assert!(
-            split_command("prog 'open")
+            split_command("prog 'open", "the command")
                 .unwrap_err()
                 .contains("unterminated")
         );
-        assert!(split_command("   ").unwrap_err().contains("empty"));
+        assert_eq!(
+            split_command("   ", "the plant command").unwrap_err(),
+            "the plant command is empty"
+        );
     }
 
     #[test]
     fn labels_and_counterparts_come_from_the_script_name() {
-        let words = split_command("python3 examples/python/smdob.py").unwrap();
+        let words = split_command("python3 examples/python/smdob.py", "it").unwrap();
         assert_eq!(label(&words), "smdob.py");
         assert_eq!(builtin_counterpart("smdob.py"), Some("smdob"));
         assert_eq!(
@@ -234,14 +237,14 @@ mod tests {
 
     #[test]
     fn programs_are_found_on_the_path_or_refused() {
-        assert!(find_program("sh").is_ok());
+        assert!(find_program("sh", "it").is_ok());
         assert!(
-            find_program("no-such-program-here")
+            find_program("no-such-program-here", "it")
                 .unwrap_err()
                 .contains("not found on PATH")
         );
         assert!(
-            find_program("./no/such/file")
+            find_program("./no/such/file", "it")
                 .unwrap_err()
                 .contains("not an executable")
         );

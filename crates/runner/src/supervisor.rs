@@ -36,6 +36,9 @@ pub struct Plan {
     pub run_id: String,
     pub out_dir: PathBuf,
     pub plant: PlantArgs,
+    /// The user's command started in place of the `plant` binary, given `plant`'s
+    /// parameters in its environment.
+    pub plant_cmd: Option<PlantCommand>,
     pub controller: ControllerPlan,
     /// `None`: run without a monitor (no recording, summary, figures).
     pub monitor: Option<MonitorArgs>,
@@ -63,6 +66,14 @@ impl Plan {
             .flatten()
             .collect()
     }
+}
+
+/// A plant that is not built in: `argv` started with the run's parameters in `env` (the
+/// client library reads them, and applies the real-time knobs itself).
+#[derive(Debug, Clone)]
+pub struct PlantCommand {
+    pub argv: Vec<String>,
+    pub env: Vec<(String, String)>,
 }
 
 /// Who answers the plant: the built-in controller, the user's command in its place, or
@@ -166,7 +177,15 @@ impl Session<'_> {
     fn spawn(&mut self, process: Process) -> Result<u32> {
         let own = |name: &str| self.plan.bin_dir.join(name);
         let (binary, args, env, realtime) = match (process, &self.plan.monitor) {
-            (Process::Plant, _) => (own("plant"), to_argv(&self.plan.plant), &[][..], None),
+            (Process::Plant, _) => match &self.plan.plant_cmd {
+                Some(command) => (
+                    command.argv[0].clone().into(),
+                    command.argv[1..].to_vec(),
+                    &command.env[..],
+                    None,
+                ),
+                None => (own("plant"), to_argv(&self.plan.plant), &[][..], None),
+            },
             (Process::Controller, _) => match &self.plan.controller {
                 ControllerPlan::Builtin(args) => (own("controller"), to_argv(args), &[][..], None),
                 ControllerPlan::Command {
@@ -201,9 +220,10 @@ impl Session<'_> {
             self.plan.echo,
             &self.plan.loop_cpus(),
         )?;
-        // A foreign controller's stdout goes to its log too (Python prints there), and
-        // so does the bridge's (zenoh logs there).
-        let to_log = realtime.is_some() || process == Process::Bridge;
+        // A foreign controller's or plant's stdout goes to its log too (Python prints
+        // there), and so does the bridge's (zenoh logs there).
+        let foreign_plant = process == Process::Plant && self.plan.plant_cmd.is_some();
+        let to_log = realtime.is_some() || foreign_plant || process == Process::Bridge;
         let stdout = match (to_log, self.plan.echo) {
             (true, _) => Stdio::from(stderr.try_clone()?),
             (false, true) => Stdio::inherit(),
@@ -211,6 +231,12 @@ impl Session<'_> {
         };
         let mut notes = realtime.map(|_| stderr.try_clone()).transpose()?;
         let mut command = Command::new(&binary);
+        if foreign_plant {
+            // Only the run's parameters: none inherited from the shell that ran `hil`.
+            for name in crate::external::plant_variables() {
+                command.env_remove(name);
+            }
+        }
         command
             .args(args)
             .envs(env.iter().map(|(k, v)| (k, v)))

@@ -38,6 +38,11 @@ pub struct RunCommand {
     /// parameters are in its environment (docs/CONTRACT.md).
     #[arg(long)]
     pub controller_cmd: Option<String>,
+    /// Run this command in place of the built-in plant, e.g. a robot's driver on the
+    /// client library's `hil_plant_run` (words split like a shell's, no shell); the
+    /// run's parameters are in its environment (docs/CONTRACT.md).
+    #[arg(long)]
+    pub plant_cmd: Option<String>,
     #[arg(long, value_enum, default_value = "realtime")]
     pub mode: ModeArg,
     /// Override the scenario's control rate (Hz).
@@ -140,7 +145,8 @@ impl RunCommand {
                  --controller-cmd starts one: give one of them"
             ),
             (Some(command), name) => {
-                let words = runner::external::split_command(command).map_err(anyhow::Error::msg)?;
+                let words = runner::external::split_command(command, "--controller-cmd")
+                    .map_err(anyhow::Error::msg)?;
                 let name = name.map_or_else(|| runner::external::label(&words), str::to_string);
                 (ControllerSource::Command(command.clone()), name)
             }
@@ -152,6 +158,11 @@ impl RunCommand {
         };
         let mut e = Experiment::new(&self.scenario, &controller, mode);
         e.source = source;
+        if let Some(command) = &self.plant_cmd {
+            // One line for an empty or unbalanced command, before anything starts.
+            runner::external::split_command(command, "--plant-cmd").map_err(anyhow::Error::msg)?;
+            e.plant_cmd = Some(command.clone());
+        }
         e.overrides = runner::experiment::Overrides {
             rate: self.rate,
             duration: self.duration,

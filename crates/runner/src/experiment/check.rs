@@ -10,6 +10,7 @@ impl Experiment {
     /// scenario, and prints the scenario's and the controller's warnings.
     pub(super) fn check(&self, scenario: &Scenario) -> Result<()> {
         self.check_source()?;
+        self.check_plant_cmd()?;
         let mut warnings = scenario.warnings();
         if self.source == ControllerSource::Builtin {
             // The controller's gains are checked here, not at load: name the file.
@@ -58,8 +59,9 @@ impl Experiment {
         match &self.source {
             ControllerSource::Builtin => {}
             ControllerSource::Command(command) => {
-                let argv = external::split_command(command).map_err(anyhow::Error::msg)?;
-                external::find_program(&argv[0]).map_err(anyhow::Error::msg)?;
+                let what = "--controller-cmd";
+                let argv = external::split_command(command, what).map_err(anyhow::Error::msg)?;
+                external::find_program(&argv[0], what).map_err(anyhow::Error::msg)?;
             }
             ControllerSource::ByHand => {
                 if let Some(f) = self
@@ -75,6 +77,34 @@ impl Experiment {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// A plant command must name a program and needs the processes on one host over
+    /// iceoryx2: `offline` and `local` run the built-in plant in one process, and a
+    /// two-host run's plant is the built-in one.
+    fn check_plant_cmd(&self) -> Result<()> {
+        let Some(command) = &self.plant_cmd else {
+            return Ok(());
+        };
+        let what = "--plant-cmd";
+        if self.mode == RunMode::Offline {
+            bail!(
+                "{what}: --mode offline runs the built-in plant in one process; a plant \
+                 command needs --mode lockstep or realtime"
+            );
+        }
+        if self.transport != runtime::deploy::Transport::Iceoryx2 {
+            bail!(
+                "{what}: --transport {}: a plant command carries its loop over iceoryx2",
+                self.transport
+            );
+        }
+        if self.two_host.is_some() {
+            bail!("{what}: a two-host run's plant is the built-in one (no --role)");
+        }
+        let argv = external::split_command(command, what).map_err(anyhow::Error::msg)?;
+        external::find_program(&argv[0], what).map_err(anyhow::Error::msg)?;
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 
 use super::{ControllerSource, DEFAULT_FIFO_PRIORITY, Experiment};
 use crate::external;
-use crate::supervisor::{ControllerPlan, Plan};
+use crate::supervisor::{ControllerPlan, Plan, PlantCommand};
 use anyhow::{Context, Result};
 use runtime::cli::{ControllerArgs, LoopArgs, Mode, MonitorArgs, OnPlantLoss, PlantArgs, RunArgs};
 use runtime::deploy::Transport;
@@ -78,7 +78,8 @@ impl Experiment {
             }
             ControllerSource::Builtin => ControllerPlan::Builtin(controller),
             ControllerSource::Command(command) => ControllerPlan::Command {
-                argv: external::split_command(command).map_err(anyhow::Error::msg)?,
+                argv: external::split_command(command, "--controller-cmd")
+                    .map_err(anyhow::Error::msg)?,
                 env: env(),
                 realtime: controller.looping.realtime_request(),
             },
@@ -87,20 +88,30 @@ impl Experiment {
                 timeout: self.startup_timeout,
             },
         };
+        let plant = PlantArgs {
+            run: run.clone(),
+            looping: looping(k.plant_cpu, 0, fifo),
+            expect_monitor: self.monitor,
+            lockstep_timeout: 5.0,
+            tick_spin_us: 60,
+            torque_spin_us: 50,
+            latency: self.lockstep_latency,
+            controller: (self.transport == Transport::Local).then(|| self.controller.clone()),
+        };
+        let plant_cmd = match &self.plant_cmd {
+            Some(command) => Some(PlantCommand {
+                argv: external::split_command(command, "--plant-cmd")
+                    .map_err(anyhow::Error::msg)?,
+                env: external::plant_environment(&plant, &bin_dir.join("hil")),
+            }),
+            None => None,
+        };
         Ok(Plan {
             bin_dir,
             run_id: run_id.to_string(),
             out_dir: out.to_path_buf(),
-            plant: PlantArgs {
-                run: run.clone(),
-                looping: looping(k.plant_cpu, 0, fifo),
-                expect_monitor: self.monitor,
-                lockstep_timeout: 5.0,
-                tick_spin_us: 60,
-                torque_spin_us: 50,
-                latency: self.lockstep_latency,
-                controller: (self.transport == Transport::Local).then(|| self.controller.clone()),
-            },
+            plant,
+            plant_cmd,
             controller,
             monitor: monitor.then(|| MonitorArgs {
                 run,
