@@ -1,4 +1,4 @@
-# The C examples (and the C++ one) against the built client library:
+# The C examples (and the C++ ones) against the built client library:
 #   cargo build --release -p hil-client && make -C examples/c [cpp]
 ROOT := $(abspath ../..)
 LIB := $(ROOT)/target/release
@@ -11,12 +11,12 @@ all: pd smdob
 pd smdob: %: %.c $(ROOT)/crates/client/include/hil_client.h
 	$(CC) -std=c11 $(FLAGS) $< $(LINK) -o $@
 
-cpp: $(ROOT)/examples/cpp/smdob
+cpp: $(ROOT)/examples/cpp/smdob $(ROOT)/examples/cpp/fake_robot
 
-$(ROOT)/examples/cpp/smdob: $(ROOT)/examples/cpp/smdob.cpp $(ROOT)/examples/cpp/hil_client.hpp
+$(ROOT)/examples/cpp/%: $(ROOT)/examples/cpp/%.cpp $(ROOT)/examples/cpp/hil_client.hpp
 	$(CXX) -std=c++17 $(FLAGS) $< $(LINK) -o $@
 
 clean:
-	rm -f pd smdob $(ROOT)/examples/cpp/smdob
+	rm -f pd smdob $(ROOT)/examples/cpp/smdob $(ROOT)/examples/cpp/fake_robot
 
 .PHONY: all cpp clean

@@ -3,6 +3,8 @@
 //! cannot host two of them at once), and kills every process a test started, even
 //! when the test panics.
 
+pub mod c_build;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::{Mutex, MutexGuard, OnceLock};

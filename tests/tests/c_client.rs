@@ -3,74 +3,12 @@
 //! and the built library, in the loop as `hil run --controller-cmd`. Skipped, saying
 //! why, without `cc` (under `CI=1` that fails); the C++ one without `c++`.
 
+use hil_tests::c_build::{build, found};
 use hil_tests::*;
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::OnceLock;
+use std::path::Path;
 use std::time::Duration;
 
 const LONG: Duration = Duration::from_secs(240);
-
-/// The directory holding `libhil_client.so` of this build profile, built once (a no-op
-/// when it is current): `--bins` builds no library of its own.
-fn library_dir() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let dir = bin_dir().to_path_buf();
-        let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-        cargo
-            .args(["build", "--quiet", "-p", "hil-client", "--lib"])
-            .current_dir(workspace_dir());
-        if dir.ends_with("release") {
-            cargo.arg("--release");
-        }
-        assert!(cargo.status().expect("run cargo build").success());
-        assert!(dir.join("libhil_client.so").exists(), "no libhil_client.so");
-        dir
-    })
-}
-
-/// Whether `compiler` runs here.
-fn found(compiler: &str) -> bool {
-    Command::new(compiler).arg("--version").output().is_ok()
-}
-
-/// Builds `source` (relative to the workspace) with `compiler` into `dir`, warnings as
-/// errors, floating-point contraction off (an FMA would round differently from Rust).
-fn build(compiler: &str, source: &str, dir: &Path) -> PathBuf {
-    let root = workspace_dir();
-    let lib = library_dir();
-    let exe = dir.join(Path::new(source).file_stem().unwrap());
-    let std = if compiler == "cc" {
-        "-std=c11"
-    } else {
-        "-std=c++17"
-    };
-    let out = Command::new(compiler)
-        .args([
-            std,
-            "-O2",
-            "-ffp-contract=off",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-        ])
-        .arg("-I")
-        .arg(root.join("crates/client/include"))
-        .arg("-I")
-        .arg(root.join("ipc-types/include"))
-        .arg(root.join(source))
-        .arg("-L")
-        .arg(lib)
-        .arg("-lhil_client")
-        .arg(format!("-Wl,-rpath,{}", lib.display()))
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .expect("run the compiler");
-    assert_success(&out, &format!("{compiler} {source}"));
-    exe
-}
 
 /// `hil run --quiet --run-id ID --out DIR args...` to success.
 fn hil_run(test: &str, out: &Path, args: &[&str]) -> String {
