@@ -78,6 +78,49 @@ fn the_fake_robot_is_the_plant_of_a_lockstep_run_to_its_end() {
     assert!(!log.contains("error"), "plant.log: {log}");
 }
 
+/// Both sides on the client library: the fake robot as the plant, the C `smdob` as the
+/// controller, in lockstep to the end of the run.
+#[test]
+fn the_fake_robot_and_a_c_controller_run_a_lockstep_run_together() {
+    if !(found("c++") && found("cc")) {
+        return cannot_run("no `c++` and `cc` to build examples/cpp and examples/c with");
+    }
+    let _rt = realtime_lock();
+    let bin = TempDir::new("plant-both-bin");
+    let robot = fake_robot(bin.path());
+    let controller = build("cc", "examples/c/smdob.c", bin.path());
+    let dir = TempDir::new("plant-both");
+    let (robot, controller) = (robot.to_string_lossy(), controller.to_string_lossy());
+    let (output, id) = hil_run(
+        "plant-both",
+        dir.path(),
+        &[
+            "--mode",
+            "lockstep",
+            "--duration",
+            "1",
+            "--plant-cmd",
+            &robot,
+            "--controller-cmd",
+            &controller,
+        ],
+    );
+    assert_success(
+        &output,
+        "hil run --plant-cmd fake_robot --controller-cmd smdob",
+    );
+    assert_nothing_left(&id);
+    assert_processes_gone(dir.path());
+    let s = read_json(&dir.path().join("summary.json"));
+    assert_eq!(
+        (s["cycles"].clone(), s["recording"]["samples"].clone()),
+        (1000.into(), 1000.into())
+    );
+    let stats = controller_stats(dir.path());
+    assert_eq!(stats["answered"], 1000);
+    assert_eq!(stats["end"], "run ended");
+}
+
 /// A driver whose write-torque call fails ends the run at that cycle: the run fails,
 /// its last line names the plant and the failing call, and nothing is left behind.
 #[test]
