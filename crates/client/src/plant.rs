@@ -303,3 +303,6 @@ pub unsafe extern "C" fn hil_plant_run(
         run(run_id, scenario, robot)
     })
 }
+
+#[cfg(test)]
+mod tests;
