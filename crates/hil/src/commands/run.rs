@@ -145,7 +145,7 @@ impl RunCommand {
                  --controller-cmd starts one: give one of them"
             ),
             (Some(command), name) => {
-                let words = runner::external::split_command(command, "--controller-cmd")
+                let words = runner::external::split_command(command, "the controller command")
                     .map_err(anyhow::Error::msg)?;
                 let name = name.map_or_else(|| runner::external::label(&words), str::to_string);
                 (ControllerSource::Command(command.clone()), name)

@@ -59,9 +59,10 @@ impl Experiment {
         match &self.source {
             ControllerSource::Builtin => {}
             ControllerSource::Command(command) => {
-                let what = "--controller-cmd";
-                let argv = external::split_command(command, what).map_err(anyhow::Error::msg)?;
-                external::find_program(&argv[0], what).map_err(anyhow::Error::msg)?;
+                let argv = external::split_command(command, "the controller command")
+                    .map_err(anyhow::Error::msg)?;
+                external::find_program(&argv[0], "controller command")
+                    .map_err(anyhow::Error::msg)?;
             }
             ControllerSource::ByHand => {
                 if let Some(f) = self

@@ -78,7 +78,7 @@ impl Experiment {
             }
             ControllerSource::Builtin => ControllerPlan::Builtin(controller),
             ControllerSource::Command(command) => ControllerPlan::Command {
-                argv: external::split_command(command, "--controller-cmd")
+                argv: external::split_command(command, "the controller command")
                     .map_err(anyhow::Error::msg)?,
                 env: env(),
                 realtime: controller.looping.realtime_request(),
