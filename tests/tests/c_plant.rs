@@ -211,6 +211,49 @@ fn killing_the_fake_robot_is_detected_and_nothing_is_left_behind() {
     }
 }
 
+/// `stop:plant` of a real-time run with the fake robot: the stall is detected, the
+/// library's loop resumes with SIGCONT, and the run goes through all its cycles.
+#[test]
+fn a_stopped_fake_robot_resumes_and_the_run_completes() {
+    if !found("c++") {
+        return cannot_run("no `c++` to build examples/cpp with");
+    }
+    let _rt = realtime_lock();
+    let bin = TempDir::new("plant-stop-bin");
+    let exe = fake_robot(bin.path());
+    let dir = TempDir::new("plant-stop");
+    let command = exe.to_string_lossy();
+    let (output, id) = hil_run(
+        "plant-stop",
+        dir.path(),
+        &[
+            &TOLERATE_HOST_PAUSES[..],
+            &[
+                "--mode",
+                "realtime",
+                "--duration",
+                "3",
+                "--fault",
+                "stop:plant@1:0.2",
+                "--plant-cmd",
+                &command,
+            ],
+        ]
+        .concat(),
+    );
+    assert_success(&output, "hil run --plant-cmd fake_robot --fault stop:plant");
+    assert_nothing_left(&id);
+    assert_processes_gone(dir.path());
+    let s = read_json(&dir.path().join("summary.json"));
+    assert_eq!(s["cycles"], 3000, "{s}");
+    assert_eq!(s["recording"]["samples"], 3000);
+    let f = &s["faults"];
+    assert_eq!(f["injected"][0]["process"], "plant", "{f}");
+    assert_eq!(f["all_detected"], true, "{f}");
+    let timing = read_json(&dir.path().join("plant_timing.json"));
+    assert_eq!(timing["cycles"], 3000, "{timing}");
+}
+
 /// A mistaken `--plant-cmd` is one line of error and a failed exit, before anything
 /// starts.
 #[test]
@@ -243,5 +286,9 @@ fn a_mistaken_plant_command_is_one_line_of_error() {
         assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
         assert!(stderr.contains(expected), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(
+            !dir.path().join("out").exists(),
+            "{args:?}: something was written"
+        );
     }
 }
