@@ -11,11 +11,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use ipc_types::CONTRACT_VERSION;
 use ipc_types::messages::{Announce, AnnounceKind, Event, EventKind, Process};
 use ipc_types::services::CONTROL_HISTORY;
-use runtime::cli::{ControllerArgs, MonitorArgs, PlantArgs, to_argv};
+use runtime::cli::{MonitorArgs, PlantArgs, to_argv};
 use runtime::clock::now_ns;
 use runtime::link::{self, Link, Pub, Sub, publish, receive};
 use runtime::namespace;
-use runtime::realtime::RealtimeRequest;
 use runtime::termination;
 use runtime::two_host::Role;
 use serde::Serialize;
@@ -27,6 +26,9 @@ use std::time::{Duration, Instant};
 pub use crate::processes_file::write_processes;
 
 mod inject;
+mod started;
+
+pub use started::{ControllerPlan, PlantCommand};
 
 /// Everything needed to start one run: each process's typed command line.
 #[derive(Debug, Clone)]
@@ -66,38 +68,6 @@ impl Plan {
             .flatten()
             .collect()
     }
-}
-
-/// A plant that is not built in: `argv` started with the run's parameters in `env` (the
-/// client library reads them, and applies the real-time knobs itself).
-#[derive(Debug, Clone)]
-pub struct PlantCommand {
-    pub argv: Vec<String>,
-    pub env: Vec<(String, String)>,
-}
-
-/// Who answers the plant: the built-in controller, the user's command in its place, or
-/// a process started by hand (docs/CONTRACT.md).
-#[derive(Debug, Clone)]
-pub enum ControllerPlan {
-    /// The `controller` binary with its typed arguments.
-    Builtin(ControllerArgs),
-    /// `argv` started with the run's parameters in `env`; the real-time knobs are
-    /// applied to its process from outside.
-    Command {
-        argv: Vec<String>,
-        env: Vec<(String, String)>,
-        realtime: RealtimeRequest,
-    },
-    /// Nothing is started: the run waits up to `timeout` for a controller's hello and
-    /// prints the environment to start it with.
-    ByHand {
-        env: Vec<(String, String)>,
-        timeout: Duration,
-    },
-    /// Nothing is started: the plant calls the controller in place (`--transport local`)
-    /// and announces it from its own process.
-    InPlant,
 }
 
 /// A fault as it was carried out.
