@@ -11,11 +11,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use ipc_types::CONTRACT_VERSION;
 use ipc_types::messages::{Announce, AnnounceKind, Event, EventKind, Process};
 use ipc_types::services::CONTROL_HISTORY;
-use runtime::cli::{ControllerArgs, MonitorArgs, PlantArgs, to_argv};
+use runtime::cli::{MonitorArgs, PlantArgs, to_argv};
 use runtime::clock::now_ns;
 use runtime::link::{self, Link, Pub, Sub, publish, receive};
 use runtime::namespace;
-use runtime::realtime::RealtimeRequest;
 use runtime::termination;
 use runtime::two_host::Role;
 use serde::Serialize;
@@ -27,6 +26,9 @@ use std::time::{Duration, Instant};
 pub use crate::processes_file::write_processes;
 
 mod inject;
+mod started;
+
+pub use started::{ControllerPlan, PlantCommand};
 
 /// Everything needed to start one run: each process's typed command line.
 #[derive(Debug, Clone)]
@@ -36,6 +38,9 @@ pub struct Plan {
     pub run_id: String,
     pub out_dir: PathBuf,
     pub plant: PlantArgs,
+    /// The user's command started in place of the `plant` binary, given `plant`'s
+    /// parameters in its environment.
+    pub plant_cmd: Option<PlantCommand>,
     pub controller: ControllerPlan,
     /// `None`: run without a monitor (no recording, summary, figures).
     pub monitor: Option<MonitorArgs>,
@@ -63,30 +68,6 @@ impl Plan {
             .flatten()
             .collect()
     }
-}
-
-/// Who answers the plant: the built-in controller, the user's command in its place, or
-/// a process started by hand (docs/CONTRACT.md).
-#[derive(Debug, Clone)]
-pub enum ControllerPlan {
-    /// The `controller` binary with its typed arguments.
-    Builtin(ControllerArgs),
-    /// `argv` started with the run's parameters in `env`; the real-time knobs are
-    /// applied to its process from outside.
-    Command {
-        argv: Vec<String>,
-        env: Vec<(String, String)>,
-        realtime: RealtimeRequest,
-    },
-    /// Nothing is started: the run waits up to `timeout` for a controller's hello and
-    /// prints the environment to start it with.
-    ByHand {
-        env: Vec<(String, String)>,
-        timeout: Duration,
-    },
-    /// Nothing is started: the plant calls the controller in place (`--transport local`)
-    /// and announces it from its own process.
-    InPlant,
 }
 
 /// A fault as it was carried out.
@@ -166,7 +147,15 @@ impl Session<'_> {
     fn spawn(&mut self, process: Process) -> Result<u32> {
         let own = |name: &str| self.plan.bin_dir.join(name);
         let (binary, args, env, realtime) = match (process, &self.plan.monitor) {
-            (Process::Plant, _) => (own("plant"), to_argv(&self.plan.plant), &[][..], None),
+            (Process::Plant, _) => match &self.plan.plant_cmd {
+                Some(command) => (
+                    command.argv[0].clone().into(),
+                    command.argv[1..].to_vec(),
+                    &command.env[..],
+                    None,
+                ),
+                None => (own("plant"), to_argv(&self.plan.plant), &[][..], None),
+            },
             (Process::Controller, _) => match &self.plan.controller {
                 ControllerPlan::Builtin(args) => (own("controller"), to_argv(args), &[][..], None),
                 ControllerPlan::Command {
@@ -201,9 +190,10 @@ impl Session<'_> {
             self.plan.echo,
             &self.plan.loop_cpus(),
         )?;
-        // A foreign controller's stdout goes to its log too (Python prints there), and
-        // so does the bridge's (zenoh logs there).
-        let to_log = realtime.is_some() || process == Process::Bridge;
+        // A foreign controller's or plant's stdout goes to its log too (Python prints
+        // there), and so does the bridge's (zenoh logs there).
+        let foreign_plant = process == Process::Plant && self.plan.plant_cmd.is_some();
+        let to_log = realtime.is_some() || foreign_plant || process == Process::Bridge;
         let stdout = match (to_log, self.plan.echo) {
             (true, _) => Stdio::from(stderr.try_clone()?),
             (false, true) => Stdio::inherit(),
@@ -211,6 +201,12 @@ impl Session<'_> {
         };
         let mut notes = realtime.map(|_| stderr.try_clone()).transpose()?;
         let mut command = Command::new(&binary);
+        if foreign_plant {
+            // Only the run's parameters: none inherited from the shell that ran `hil`.
+            for name in crate::external::plant_variables() {
+                command.env_remove(name);
+            }
+        }
         command
             .args(args)
             .envs(env.iter().map(|(k, v)| (k, v)))
