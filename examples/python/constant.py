@@ -15,6 +15,9 @@ import hil_client  # noqa: E402
 
 
 class Constant:
+    # q and dq may be views of the library's state (valid until answer returns).
+    borrows_state = True
+
     def __init__(self, scenario):
         self.dof = len(scenario["controller"]["reference"])
         self.answer_ = hil_client.Answer(np.zeros(self.dof))

@@ -11,6 +11,9 @@
 
     hil_client.main(MyController)
 
+A controller with `borrows_state = True` gets q and dq as read-only views of the
+library's state, valid until `answer` returns (no copies: keep a copy to remember them).
+
 Importing the package reads the contract of the hil build (`hil contract --json`) and
 checks the ctypes mirrors against it: a mismatch is an error naming the field. Errors of
 this package (`HilError`, `ContractError`) end the process with one line, not a traceback.

@@ -34,6 +34,7 @@ STATUS = {
     "HIL_TRANSPORT": -13,
     "HIL_ORDER": -14,
     "HIL_PANIC": -15,
+    "HIL_ROBOT": -16,
 }
 OK, END_OF_RUN, PLANT_LOST, INTERRUPTED = (STATUS[k] for k in (
     "HIL_OK", "HIL_END_OF_RUN", "HIL_PLANT_LOST", "HIL_INTERRUPTED"))
@@ -144,6 +145,10 @@ def serve(controller, client: NativeController, braked_bit: int, name: str):
     dof = controller.dof
     state = client.state
     q, dq, u = client.q[:dof], client.dq[:dof], client.u[:dof]
+    # A controller that keeps no reference to q and dq past `answer` may take them as
+    # read-only views of the library's state, without the copies.
+    borrows = bool(getattr(controller, "borrows_state", False))
+    q.flags.writeable = dq.flags.writeable = False
     claims = [(field, view[:dof]) for field, view in client.claims.items()]
     client.torque.dof = dof
     wait, send = client.calls()
@@ -162,7 +167,7 @@ def serve(controller, client: NativeController, braked_bit: int, name: str):
                 reset(dq.copy())
             else:
                 resync(dq.copy())
-        a = answer(state.t, q.copy(), dq.copy())
+        a = answer(state.t, q, dq) if borrows else answer(state.t, q.copy(), dq.copy())
         u[:] = a.u
         if a.qd is None:
             status = send(handle, torque_ref, None)

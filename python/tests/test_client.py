@@ -145,6 +145,86 @@ class ClientLibrary(unittest.TestCase):
         self.assertIn("expected native or iceoryx2", str(raised.exception))
 
 
+class FakeClient:
+    """What `native.serve` uses of a `NativeController`, fed a list of (seq, flags)."""
+
+    def __init__(self, states):
+        import numpy as np
+        self.state, self.torque = messages.State(), messages.Torque()
+        self.telemetry = messages.Telemetry()
+        self.q = np.ctypeslib.as_array(self.state.q)
+        self.dq = np.ctypeslib.as_array(self.state.dq)
+        self.u = np.ctypeslib.as_array(self.torque.u)
+        self.claims = {f: np.ctypeslib.as_array(getattr(self.telemetry, f))
+                       for f in ("qd", "e1", "dhat", "xhat", "nominal_acc")}
+        self.handle = self.state_ref = self.torque_ref = self.telemetry_ref = None
+        self.states, self.sent = iter(states), []
+
+    def calls(self):
+        def wait(_handle, _timeout, _ref):
+            try:
+                seq, flags = next(self.states)
+            except StopIteration:
+                return native.END_OF_RUN
+            self.state.seq, self.state.flags, self.state.q[0] = seq, flags, float(seq)
+            return native.OK
+
+        def send(_handle, _torque, telemetry):
+            self.sent.append((self.state.seq, float(self.u[0]), telemetry is not None))
+            return native.OK
+        return wait, send
+
+    def last_error(self):
+        return ""
+
+
+class Recorder:
+    dof = 1
+
+    def __init__(self, borrows):
+        self.borrows_state, self.calls, self.seen = borrows, [], []
+
+    def reset(self, dq):
+        self.calls.append("reset")
+
+    def resync(self, dq):
+        self.calls.append("resync")
+
+    def answer(self, t, q, dq):
+        self.calls.append("answer")
+        self.seen.append((q.flags.writeable, float(q[0])))
+        return hil_client.Answer([2.0 * q[0]])
+
+
+class NativeServe(unittest.TestCase):
+    def serve(self, borrows, states):
+        controller, client = Recorder(borrows), FakeClient(states)
+        braked = hil_client.CONTRACT.bit("plant_flags", "BRAKED")
+        end = native.serve(controller, client, braked, "test")
+        return controller, client, end
+
+    def test_a_late_join_resets_a_gap_resyncs_and_a_brake_resets(self):
+        braked = hil_client.CONTRACT.bit("plant_flags", "BRAKED")
+        controller, client, end = self.serve(False, [(3, 0), (4, 0), (6, 0), (7, braked)])
+        self.assertEqual(end, ("run ended", 4))
+        self.assertEqual(controller.calls, ["reset", "answer", "answer", "resync", "answer",
+                                            "reset", "answer"])
+        # Each torque answers its state, without telemetry (the answer has only u).
+        self.assertEqual(client.sent, [(3, 6.0, False), (4, 8.0, False), (6, 12.0, False),
+                                       (7, 14.0, False)])
+
+    def test_a_run_from_cycle_0_in_order_neither_resets_nor_resyncs(self):
+        controller, _, end = self.serve(False, [(0, 0), (1, 0), (2, 0)])
+        self.assertEqual(end, ("run ended", 3))
+        self.assertEqual(controller.calls, ["answer"] * 3)
+
+    def test_a_borrowing_controller_gets_read_only_views_the_others_copies(self):
+        controller, _, _ = self.serve(True, [(0, 0), (1, 0)])
+        self.assertEqual(controller.seen, [(False, 0.0), (False, 1.0)])
+        controller, _, _ = self.serve(False, [(0, 0), (1, 0)])
+        self.assertEqual(controller.seen, [(True, 0.0), (True, 1.0)])
+
+
 class DelaySpecs(unittest.TestCase):
     def test_specs_parse_like_the_built_in_controllers(self):
         self.assertEqual(delay.parse_spec("fixed:200us"), (200_000, 200_000))
