@@ -6,30 +6,13 @@ use controller::{Nominal, Reference};
 use hil_client::HilStatus;
 use hil_client::scenario::*;
 use hil_client::status::hil_last_error;
-use std::alloc::{GlobalAlloc, Layout, System};
+use dynamics::alloc_count::{CountingAlloc, allocations};
 use std::ffi::{CStr, CString, c_int};
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: every call is forwarded to the system allocator unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: the caller's layout, passed on.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: a pointer this allocator gave out, with its layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Per thread: the other tests of this binary allocate in parallel.
 #[global_allocator]
-static COUNTING: Counting = Counting;
+static COUNTING: CountingAlloc = CountingAlloc;
 
 fn scenario_path(name: &str) -> CString {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"));
@@ -78,7 +61,7 @@ fn the_scenario_calls_give_the_controller_crates_bits_without_allocating() {
             [0.5, 0.1, -0.3, 0.9, -0.2, 0.05, 1.0],
         );
         let mut out = [[0.0f64; 7]; 6];
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         for i in 0..200 {
             let t = i as f64 * period;
             let [qd, dqd, ddqd, f0, b0u, inv] = &mut out;
@@ -100,7 +83,7 @@ fn the_scenario_calls_give_the_controller_crates_bits_without_allocating() {
             assert_eq!(statuses, [0; 4]);
         }
         assert_eq!(
-            ALLOCATIONS.load(Ordering::Relaxed) - before,
+            allocations() - before,
             0,
             "{name}: allocated"
         );
