@@ -3,10 +3,10 @@
 //! with a message naming the field, and the per-cycle calls allocate nothing.
 
 use controller::{Nominal, Reference};
+use dynamics::alloc_count::{CountingAlloc, allocations};
 use hil_client::HilStatus;
 use hil_client::scenario::*;
 use hil_client::status::hil_last_error;
-use dynamics::alloc_count::{CountingAlloc, allocations};
 use std::ffi::{CStr, CString, c_int};
 use std::path::Path;
 
@@ -82,11 +82,7 @@ fn the_scenario_calls_give_the_controller_crates_bits_without_allocating() {
             };
             assert_eq!(statuses, [0; 4]);
         }
-        assert_eq!(
-            allocations() - before,
-            0,
-            "{name}: allocated"
-        );
+        assert_eq!(allocations() - before, 0, "{name}: allocated");
         let t = 199.0 * period;
         let (qd, dqd, ddqd) = reference.at(t);
         let n = dof as usize;
