@@ -9,6 +9,7 @@ library path. `main` in `hil_client` uses it when it is found.
 
 import ctypes
 import ctypes.util
+import json
 import os
 import pathlib
 import sys
@@ -77,6 +78,7 @@ def load(path=None) -> ctypes.CDLL:
     handle = ctypes.c_void_p
     prototypes = {
         "hil_last_error": (ctypes.c_char_p, []),
+        "hil_contract_json": (ctypes.c_char_p, []),
         "hil_controller_open": (ctypes.c_int, [ctypes.c_char_p, ctypes.c_char_p,
                                                ctypes.POINTER(handle)]),
         "hil_controller_set_name": (ctypes.c_int, [handle, ctypes.c_char_p]),
@@ -93,7 +95,22 @@ def load(path=None) -> ctypes.CDLL:
             raise HilError(f"{path} has no `{name}`: is it an older build of the client "
                            "library?") from None
         function.restype, function.argtypes = restype, argtypes
+    _check_contract(path, json.loads(lib.hil_contract_json() or b"{}"))
     return lib
+
+
+def _check_contract(path, built: dict) -> None:
+    """The classes of `messages` were built from a contract (`hil contract --json` of
+    `$HIL_CONTRACT` or `$HIL_BIN`); the library's structs are its own build's. Refuses
+    two different contracts, whose structs could differ in layout."""
+    if built == messages.RAW:
+        return
+    ours, theirs = messages.RAW.get("contract_version"), built.get("contract_version")
+    if ours != theirs:
+        raise HilError(f"this hil_client's contract is version {ours}, the client library "
+                       f"{path} speaks {theirs}: use the library of the same hil build")
+    raise HilError(f"this hil_client's contract differs from the client library's ({path}), "
+                   "same version: use the library of the same hil build")
 
 
 class NativeController:

@@ -125,6 +125,16 @@ class ClientLibrary(unittest.TestCase):
         self.assertIsInstance(lib.hil_last_error(), bytes)
         self.assertEqual(len(lib.hil_controller_send.argtypes), 3)
 
+    def test_a_library_of_another_contract_is_refused(self):
+        native._check_contract("lib.so", dict(messages.RAW))
+        with self.assertRaises(hil_client.HilError) as raised:
+            native._check_contract("lib.so", dict(messages.RAW, contract_version=99))
+        self.assertIn("lib.so speaks 99", str(raised.exception))
+        with self.assertRaises(hil_client.HilError) as raised:
+            native._check_contract("lib.so", dict(messages.RAW, batch=messages.BATCH + 1))
+        self.assertIn("differs from the client library's (lib.so), same version",
+                      str(raised.exception))
+
     def test_a_missing_library_is_one_line_naming_the_variable(self):
         with mock.patch.dict(os.environ, {native.LIBRARY_ENV: "/nonexistent/libhil_client.so"}):
             with self.assertRaises(hil_client.HilError) as raised:

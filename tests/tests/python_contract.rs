@@ -90,9 +90,10 @@ fn a_contract_layout_python_cannot_build_is_refused_at_connect_naming_the_field(
     );
 }
 
-/// A client written for another contract version is refused by its own check;
-/// a controller that bypasses it (here: given a forged contract) and announces another
-/// version is refused by the supervisor. Either way one line and exit status 1.
+/// A client written for another contract version is refused by its own check; one
+/// that bypasses it (here: given a forged contract) is refused by the supervisor when it
+/// announces another version, or by its own check of the client library's contract.
+/// Each way one line and exit status 1.
 #[test]
 fn a_python_controller_of_another_contract_version_is_refused_in_one_line() {
     let Some(python) = python() else { return };
@@ -121,13 +122,33 @@ fn a_python_controller_of_another_contract_version_is_refused_in_one_line() {
     let forged_path = copy.path().join("contract.json");
     std::fs::write(&forged_path, forged.to_string()).unwrap();
     let forged_path = forged_path.to_string_lossy().into_owned();
+    // On iceoryx2-python the client says hello with its contract's version, which the
+    // supervisor refuses; on the client library, whose hello is its own build's, the
+    // client refuses a library of another contract before it joins.
     refused_at_connect(
         &python,
         "py-version-forged",
-        &[("PYTHONPATH", &pythonpath), ("HIL_CONTRACT", &forged_path)],
+        &[
+            ("PYTHONPATH", &pythonpath),
+            ("HIL_CONTRACT", &forged_path),
+            ("HIL_CLIENT_BACKEND", "iceoryx2"),
+        ],
         &[&format!(
             "speaks contract version {}; this hil speaks {version}",
             version + 1
         )],
+    );
+    refused_at_connect(
+        &python,
+        "py-version-forged-native",
+        &[
+            ("PYTHONPATH", &pythonpath),
+            ("HIL_CONTRACT", &forged_path),
+            ("HIL_CLIENT_BACKEND", "native"),
+        ],
+        &[
+            &format!("this hil_client's contract is version {}", version + 1),
+            &format!("speaks {version}: use the library of the same hil build"),
+        ],
     );
 }

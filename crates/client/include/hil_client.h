@@ -132,6 +132,11 @@ typedef struct {
 extern "C" {
 #endif // __cplusplus
 
+// The contract of this library as JSON (what `hil contract --json` prints for the same
+// build): a NUL-terminated string owned by the library, valid for the life of the
+// process. Never null.
+const char *hil_contract_json(void);
+
 // Joins the run as its controller: `run_id` and `scenario` (NULL: `HIL_RUN_ID` and
 // `HIL_SCENARIO`), the rest of the environment `hil run --controller-cmd` gives
 // (`HIL_MODE`, `HIL_WAIT`, `HIL_STARTUP_TIMEOUT`, `HIL_OUT`, `HIL_INJECT_DELAY`,

@@ -10,12 +10,14 @@
 //!   close).
 //! - [`plant`]: a robot (a driver's read-state and write-torque callbacks) run as the
 //!   run's plant, under the built-in plant's deadlines and safety policy.
+//! - [`contract`]: the contract the library was built with, as JSON.
 //! - [`scenario`]: the scenario as plain data, its reference and nominal model
 //!   evaluated by the project's code.
 //!
 //! Handles are opaque, created and freed by the library; one thread uses a handle at a
 //! time. Waiting and sending allocate nothing.
 
+pub mod contract;
 pub mod controller;
 pub mod plant;
 pub mod scenario;
