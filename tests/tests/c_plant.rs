@@ -161,6 +161,24 @@ fn a_failing_driver_ends_the_run_in_one_line() {
     assert_eq!(timing["stopped"], "the robot's driver failed");
 }
 
+/// A 3 s real-time run of the fake robot (built into `out`) as the plant, with `fault`.
+fn fake_robot_realtime_run(test: &str, out: &Path, fault: &str) -> (std::process::Output, String) {
+    let bin = TempDir::new(&format!("{test}-bin"));
+    let exe = fake_robot(bin.path());
+    let command = exe.to_string_lossy();
+    let run = [
+        "--mode",
+        "realtime",
+        "--duration",
+        "3",
+        "--fault",
+        fault,
+        "--plant-cmd",
+        &command,
+    ];
+    hil_run(test, out, &[&TOLERATE_HOST_PAUSES[..], &run].concat())
+}
+
 /// `kill:plant` of a real-time run with the fake robot: the controller and the monitor
 /// detect the loss and exit cleanly, and nothing of the run is left behind.
 #[test]
@@ -169,28 +187,8 @@ fn killing_the_fake_robot_is_detected_and_nothing_is_left_behind() {
         return cannot_run("no `c++` to build examples/cpp with");
     }
     let _rt = realtime_lock();
-    let bin = TempDir::new("plant-kill-bin");
-    let exe = fake_robot(bin.path());
     let dir = TempDir::new("plant-kill");
-    let command = exe.to_string_lossy();
-    let (output, id) = hil_run(
-        "plant-kill",
-        dir.path(),
-        &[
-            &TOLERATE_HOST_PAUSES[..],
-            &[
-                "--mode",
-                "realtime",
-                "--duration",
-                "3",
-                "--fault",
-                "kill:plant@1",
-                "--plant-cmd",
-                &command,
-            ],
-        ]
-        .concat(),
-    );
+    let (output, id) = fake_robot_realtime_run("plant-kill", dir.path(), "kill:plant@1");
     let stderr = text(&output.stderr);
     assert_nothing_left(&id);
     assert_processes_gone(dir.path());
@@ -219,28 +217,8 @@ fn a_stopped_fake_robot_resumes_and_the_run_completes() {
         return cannot_run("no `c++` to build examples/cpp with");
     }
     let _rt = realtime_lock();
-    let bin = TempDir::new("plant-stop-bin");
-    let exe = fake_robot(bin.path());
     let dir = TempDir::new("plant-stop");
-    let command = exe.to_string_lossy();
-    let (output, id) = hil_run(
-        "plant-stop",
-        dir.path(),
-        &[
-            &TOLERATE_HOST_PAUSES[..],
-            &[
-                "--mode",
-                "realtime",
-                "--duration",
-                "3",
-                "--fault",
-                "stop:plant@1:0.2",
-                "--plant-cmd",
-                &command,
-            ],
-        ]
-        .concat(),
-    );
+    let (output, id) = fake_robot_realtime_run("plant-stop", dir.path(), "stop:plant@1:0.2");
     assert_success(&output, "hil run --plant-cmd fake_robot --fault stop:plant");
     assert_nothing_left(&id);
     assert_processes_gone(dir.path());

@@ -10,7 +10,6 @@ use controller::ControllerNode;
 use ipc_types::MAX_DOF;
 use plant::safety::Decision;
 use plant::{Joints, Robot, RobotCommand, RobotNode, RobotTruth};
-use runtime::clock::now_ns;
 use runtime::deploy::{PlantSetup, Transport, run_plant};
 use runtime::external_env;
 use runtime::mode::Mode;
@@ -233,20 +232,9 @@ fn run(run_id: Option<&str>, scenario: Option<&str>, robot: &HilRobot) -> Result
         &mut node,
         None::<(ControllerNode, u64)>,
         |node, run| {
-            // On disk before the run's end is announced, so the monitor can merge it.
-            let Some(dir) = &args.run.out else {
-                return Ok(());
-            };
-            let wall_ns = now_ns().saturating_sub(run.end.started_ns).max(1);
-            let cpu_share = run.cpu_ns as f64 / wall_ns as f64;
-            let mut report = node.report(
-                args.run.mode,
-                run.realtime.clone(),
-                cpu_share,
-                wall_ns as f64 * 1e-9,
-            );
-            report.wake_ups = run.wake_ups;
-            report.write(dir)
+            run.write_timing(args.run.out.as_deref(), |realtime, cpu_share, wall_s| {
+                node.report(args.run.mode, realtime, cpu_share, wall_s)
+            })
         },
     );
     if let Some(why) = node.failure() {

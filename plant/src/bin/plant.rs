@@ -7,7 +7,6 @@ use clap::Parser;
 use controller::{Controller, ControllerNode};
 use plant::PlantNode;
 use runtime::cli::{ExitWith, PlantArgs, run_main};
-use runtime::clock::now_ns;
 use runtime::deploy::{PlantSetup, Transport, run_plant};
 use runtime::mode::Mode;
 use std::process::ExitCode;
@@ -46,20 +45,9 @@ fn run(args: PlantArgs) -> Result<()> {
     let mut node = PlantNode::from_scenario(&scenario)
         .with_lockstep_latency(args.latency.unwrap_or_default().0);
     let run = run_plant(&setup, &mut node, in_place, |node, run| {
-        // The report is on disk before the run's end is announced, so the monitor can merge it.
-        let Some(dir) = &args.run.out else {
-            return Ok(());
-        };
-        let wall_ns = now_ns().saturating_sub(run.end.started_ns).max(1);
-        let cpu_share = run.cpu_ns as f64 / wall_ns as f64;
-        let mut report = node.report(
-            args.run.mode,
-            run.realtime.clone(),
-            cpu_share,
-            wall_ns as f64 * 1e-9,
-        );
-        report.wake_ups = run.wake_ups;
-        report.write(dir)
+        run.write_timing(args.run.out.as_deref(), |realtime, cpu_share, wall_s| {
+            node.report(args.run.mode, realtime, cpu_share, wall_s)
+        })
     })?;
     let end = run.end;
     if end.interrupted {

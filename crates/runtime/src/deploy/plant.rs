@@ -9,7 +9,7 @@ use crate::link::{self, Link};
 use crate::namespace::PeerState;
 use crate::node::{Answer, AnswerWait, ControllerCycle, PlantCycle};
 use crate::realtime::{RealtimeReport, RealtimeRequest};
-use crate::reports::WakeUps;
+use crate::reports::{PlantTiming, WakeUps};
 use crate::schedule::{Clocked, RunEnd};
 use crate::transport::direct::Direct;
 use crate::transport::iceoryx::{self, Control, IoxPlantPort, WaitConfig};
@@ -72,6 +72,28 @@ pub struct PlantRun {
     pub wake_ups: WakeUps,
     /// The process's CPU time over the schedule (ns).
     pub cpu_ns: u64,
+}
+
+impl PlantRun {
+    /// Writes the plant's report (`plant_timing.json`) into `out`, if the run has one:
+    /// `report(realtime, cpu_share, wall_s)` of the plant's node, with the run's
+    /// wake-ups. Called before the run's end is announced, so the monitor can merge it.
+    pub fn write_timing(
+        &self,
+        out: Option<&std::path::Path>,
+        report: impl FnOnce(RealtimeReport, f64, f64) -> PlantTiming,
+    ) -> Result<()> {
+        let Some(dir) = out else {
+            return Ok(());
+        };
+        let wall_ns = crate::clock::now_ns()
+            .saturating_sub(self.end.started_ns)
+            .max(1);
+        let cpu_share = self.cpu_ns as f64 / wall_ns as f64;
+        let mut timing = report(self.realtime.clone(), cpu_share, wall_ns as f64 * 1e-9);
+        timing.wake_ups = self.wake_ups;
+        timing.write(dir)
+    }
 }
 
 /// A tap that publishes the telemetry of the controller called in place
