@@ -183,10 +183,13 @@ mod tests {
         ControllerArgs::parse_from(base.iter().chain(extra))
     }
 
+    /// A variable of `env`, as the process environment would give it.
+    fn lookup(env: &[(String, String)], name: &str) -> Option<String> {
+        env.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
+    }
+
     fn from(env: &[(String, String)]) -> Result<ControllerArgs, String> {
-        controller_args(None, None, |name| {
-            env.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
-        })
+        controller_args(None, None, |name| lookup(env, name))
     }
 
     /// What `hil run` gives an external controller reads back as the same parameters.
@@ -248,9 +251,7 @@ mod tests {
     }
 
     fn plant_from(env: &[(String, String)]) -> Result<PlantArgs, String> {
-        plant_args(None, None, |name| {
-            env.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
-        })
+        plant_args(None, None, |name| lookup(env, name))
     }
 
     /// What `hil run` gives an external plant reads back as the same parameters.
